@@ -1,0 +1,1 @@
+"""The scenemotion application: the CLI, ModernGL rendering and the imgui-bundle studio."""

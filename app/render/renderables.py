@@ -1,0 +1,279 @@
+"""Drawable objects that own their GL resources and take plain numpy arrays.
+
+They work in any moderngl context (EGL offscreen or the studio's window). The caller enables depth
+testing and alpha blending; a renderable only touches the state it needs and puts it back.
+`draw_order` tells a renderer when to draw it: 0 opaque, 1 ground overlays, 2 translucent.
+"""
+
+from __future__ import annotations
+
+import moderngl
+import numpy as np
+
+from app.render.gl import load_program, mat4_bytes
+
+OPAQUE, OVERLAY, TRANSLUCENT = 0, 1, 2
+
+
+def _f32(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float32)
+
+
+def _rgba(colors: np.ndarray, count: int) -> np.ndarray:
+    colors = np.asarray(colors, dtype=np.float32)
+    if colors.ndim == 1:  # one colour for everything
+        colors = np.broadcast_to(colors, (count, colors.shape[0]))
+    if colors.shape not in ((count, 3), (count, 4)):
+        raise ValueError(f"colors must be ({count}, 3) or ({count}, 4), got {colors.shape}.")
+    if colors.shape[1] == 3:
+        colors = np.concatenate([colors, np.ones((count, 1), np.float32)], axis=1)
+    return _f32(colors)
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted per-vertex normals (the unnormalised face cross product carries the area)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    tri = v[faces]
+    face_n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    corners = np.asarray(faces).ravel()
+    normals = np.stack([np.bincount(corners, np.repeat(face_n[:, c], 3), minlength=len(v)) for c in range(3)], 1)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    return _f32(np.where(length > 0, normals / np.maximum(length, 1e-12), [0.0, 0.0, 1.0]))
+
+
+def eye_position(view: np.ndarray) -> np.ndarray:
+    """Camera position in world space from a view matrix."""
+    rot, trans = view[:3, :3].astype(np.float64), view[:3, 3].astype(np.float64)
+    return -rot.T @ trans
+
+
+def key_light_direction(view: np.ndarray) -> np.ndarray:
+    """Unit vector towards the key light: above and to the left of the viewer, so visible faces are lit."""
+    rot = view[:3, :3].astype(np.float64)
+    right, up, back = rot[0], rot[1], rot[2]
+    d = -0.45 * right + 0.75 * up + 0.9 * back + np.array([0.0, 0.0, 0.35])
+    return d / np.linalg.norm(d)
+
+
+class MeshRenderable:
+    """A triangle mesh with per-vertex colours (alpha from a 4th channel) and an optional wall cut-away.
+
+    `colors` is (V, 3) or (V, 4), or one (3,) / (4,) colour for the whole mesh.
+    `flat=True` shades each face crisply without duplicating vertices; otherwise normals are smooth.
+    `cut` marks vertices whose fragments vanish above the `cut_height` given to `draw`.
+    """
+
+    def __init__(self, ctx: moderngl.Context, vertices: np.ndarray, faces: np.ndarray,
+                 colors: np.ndarray, flat: bool = False, cut: np.ndarray | None = None) -> None:
+        self.ctx, self.flat = ctx, flat
+        self._faces = np.ascontiguousarray(faces, dtype=np.int32)
+        vertices = _f32(vertices)
+        self._count = len(vertices)
+        rgba = _rgba(colors, self._count)
+        if cut is not None and np.shape(cut) != (self._count,):
+            raise ValueError(f"cut must be ({self._count},) bool, got shape {np.shape(cut)}.")
+        defines = {key: 1 for key, on in (("FLAT", flat), ("CUT", cut is not None)) if on}
+        self.prog = load_program(ctx, "mesh", defines)
+        self.translucent = bool((rgba[:, 3] < 1.0).any())
+        self.vbo_pos = ctx.buffer(vertices.tobytes())
+        self.vbo_color = ctx.buffer(rgba.tobytes())
+        self.ibo = ctx.buffer(self._faces.tobytes())
+        content = [(self.vbo_pos, "3f", "in_position"), (self.vbo_color, "4f", "in_color")]
+        self.vbo_normal = self.vbo_cut = None
+        if not flat:
+            self.vbo_normal = ctx.buffer(vertex_normals(vertices, self._faces).tobytes())
+            content.append((self.vbo_normal, "3f", "in_normal"))
+        if cut is not None:
+            self.vbo_cut = ctx.buffer(_f32(np.asarray(cut, bool)).tobytes())
+            content.append((self.vbo_cut, "1f", "in_cut"))
+        self.vao = ctx.vertex_array(self.prog, content, index_buffer=self.ibo, index_element_size=4)
+        self.center = vertices.mean(axis=0) if self._count else np.zeros(3, np.float32)
+
+    @property
+    def draw_order(self) -> int:
+        return TRANSLUCENT if self.translucent else OPAQUE
+
+    def update(self, vertices: np.ndarray | None = None, colors: np.ndarray | None = None) -> None:
+        """Rewrite positions and/or colours in place (same vertex count; the topology is fixed)."""
+        if vertices is not None:
+            vertices = _f32(vertices)
+            if vertices.shape != (self._count, 3):
+                raise ValueError(f"update needs ({self._count}, 3) vertices, got {vertices.shape}.")
+            self.vbo_pos.write(vertices.tobytes())
+            if self.vbo_normal is not None:
+                self.vbo_normal.write(vertex_normals(vertices, self._faces).tobytes())
+            self.center = vertices.mean(axis=0)
+        if colors is not None:
+            rgba = _rgba(colors, self._count)
+            self.vbo_color.write(rgba.tobytes())
+            self.translucent = bool((rgba[:, 3] < 1.0).any())
+
+    def draw(self, view: np.ndarray, proj: np.ndarray, cut_height: float = float("inf")) -> None:
+        self.prog["u_view"].write(mat4_bytes(view))
+        self.prog["u_proj"].write(mat4_bytes(proj))
+        self.prog["u_light_dir"].value = tuple(key_light_direction(view))
+        # Variants drop the uniforms they do not use (flat: u_eye; no cut flags: u_cut_height).
+        if "u_cut_height" in self.prog:
+            self.prog["u_cut_height"].value = min(float(cut_height), 3.0e38)  # GLSL has no inf literal
+        if "u_eye" in self.prog:
+            self.prog["u_eye"].value = tuple(eye_position(view))
+        if self.translucent:
+            self._render_nearest_layer()
+        else:
+            self.vao.render(moderngl.TRIANGLES)
+
+    def _render_nearest_layer(self) -> None:
+        # Depth first (alpha 0 blends to nothing), then colour only where the depth matches, so a ghost
+        # shows its nearest surface rather than its insides. Assumes the caller's "<" depth test and
+        # SRC_ALPHA / ONE_MINUS_SRC_ALPHA blending (a colour mask would need re-binding the framebuffer).
+        self.prog["u_depth_only"].value = True
+        self.vao.render(moderngl.TRIANGLES)
+        self.prog["u_depth_only"].value = False
+        self.ctx.depth_func = "<="
+        self.vao.render(moderngl.TRIANGLES)
+        self.ctx.depth_func = "<"
+
+    def release(self) -> None:
+        for obj in (self.vao, self.vbo_pos, self.vbo_color, self.vbo_cut, self.vbo_normal, self.ibo, self.prog):
+            if obj is not None:
+                obj.release()
+
+
+class GridOverlay:
+    """An RGBA image of grid cells lying on the plane z, one texel per cell (row i = y, column j = x).
+
+    It covers `nx * cell` by `ny * cell` metres from `origin` and is drawn without depth writes, so
+    bodies and paths drawn later stay visible above it. `border_px` > 0 draws thin cell borders.
+    """
+
+    draw_order = OVERLAY
+
+    def __init__(self, ctx: moderngl.Context, origin: np.ndarray, cell: float, rgba: np.ndarray,
+                 z: float = 0.01, border_px: float = 0.0,
+                 border_color: tuple[float, float, float, float] = (0.1, 0.1, 0.1, 0.35)) -> None:
+        self.ctx = ctx
+        self.border_px, self.border_color = border_px, border_color
+        rgba = self._check(rgba)
+        self.shape = rgba.shape[:2]
+        ny, nx = self.shape
+        x0, y0 = (float(o) for o in origin)
+        x1, y1 = x0 + nx * cell, y0 + ny * cell
+        quad = np.array([[x0, y0, z, 0, 0], [x1, y0, z, 1, 0], [x0, y1, z, 0, 1], [x1, y1, z, 1, 1]], np.float32)
+        self.prog = load_program(ctx, "overlay")
+        self.vbo = ctx.buffer(quad.tobytes())
+        self.vao = ctx.vertex_array(self.prog, [(self.vbo, "3f 2f", "in_position", "in_uv")])
+        # Texture row 0 is sampled at v = 0, i.e. at y0, so the array uploads as it is.
+        self.texture = ctx.texture((nx, ny), 4, rgba.tobytes())
+        self.texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.texture.repeat_x = self.texture.repeat_y = False
+        self.center = np.array([(x0 + x1) / 2, (y0 + y1) / 2, z], np.float32)
+
+    @staticmethod
+    def _check(rgba: np.ndarray) -> np.ndarray:
+        rgba = np.asarray(rgba)
+        if rgba.ndim != 3 or rgba.shape[2] != 4 or rgba.dtype != np.uint8:
+            raise ValueError(f"overlay image must be (ny, nx, 4) uint8, got {rgba.shape} {rgba.dtype}.")
+        return np.ascontiguousarray(rgba)
+
+    def update(self, rgba: np.ndarray) -> None:
+        rgba = self._check(rgba)
+        if rgba.shape[:2] != self.shape:
+            raise ValueError(f"overlay update needs a {self.shape} grid, got {rgba.shape[:2]}.")
+        self.texture.write(rgba.tobytes())
+
+    def draw(self, view: np.ndarray, proj: np.ndarray, cut_height: float = float("inf")) -> None:
+        ny, nx = self.shape
+        self.prog["u_view"].write(mat4_bytes(view))
+        self.prog["u_proj"].write(mat4_bytes(proj))
+        self.prog["u_cells"].value = (float(nx), float(ny))
+        self.prog["u_border_px"].value = float(self.border_px)
+        self.prog["u_border_color"].value = tuple(self.border_color)
+        self.prog["u_texture"].value = 0
+        self.texture.use(0)
+        fbo = self.ctx.fbo
+        depth_mask = fbo.depth_mask
+        fbo.depth_mask = False
+        self.vao.render(moderngl.TRIANGLE_STRIP)
+        fbo.depth_mask = depth_mask
+
+    def release(self) -> None:
+        for obj in (self.vao, self.vbo, self.texture, self.prog):
+            obj.release()
+
+
+def ribbon(points: np.ndarray, width: float) -> np.ndarray:
+    """(N, 3) polyline -> (2N, 3) triangle-strip vertices, `width` metres wide, flat in the XY plane.
+
+    Interior points use a (clamped) mitre join so the width stays even around turns.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    d = _horizontal_directions(p)
+    incoming, outgoing = np.vstack([d[:1], d]), np.vstack([d, d[-1:]])
+    t = incoming + outgoing
+    t_len = np.linalg.norm(t, axis=1, keepdims=True)
+    t = np.where(t_len > 1e-6, t / np.maximum(t_len, 1e-12), outgoing)  # a U-turn has no mean direction
+    normal = _perp(t)
+    miter = 1.0 / np.clip(np.abs(np.sum(normal * _perp(outgoing), axis=1, keepdims=True)), 0.5, 1.0)
+    offset = np.zeros_like(p)
+    offset[:, :2] = normal * miter * (width / 2.0)
+    return _f32(np.stack([p + offset, p - offset], axis=1).reshape(-1, 3))
+
+
+def _perp(d: np.ndarray) -> np.ndarray:
+    return np.stack([-d[:, 1], d[:, 0]], axis=1)
+
+
+def _horizontal_directions(p: np.ndarray) -> np.ndarray:
+    """Unit XY direction of each segment; vertical or zero-length steps borrow the previous one."""
+    d = np.diff(p[:, :2], axis=0)
+    length = np.linalg.norm(d, axis=1)
+    good = length > 1e-9
+    if not good.any():
+        return np.tile([1.0, 0.0], (len(d), 1))
+    idx = np.maximum.accumulate(np.where(good, np.arange(len(d)), -1))
+    idx[idx < 0] = np.argmax(good)  # leading gaps take the first real step
+    return d[idx] / length[idx, None]
+
+
+class LineRenderable:
+    """A polyline drawn as a flat ribbon `width` metres wide (for paths on the floor), unlit."""
+
+    def __init__(self, ctx: moderngl.Context, points: np.ndarray, colors: np.ndarray, width: float = 0.05) -> None:
+        points = np.asarray(points, dtype=np.float32)
+        if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2:
+            raise ValueError(f"a line needs (N >= 2, 3) points, got {points.shape}.")
+        self.ctx, self.width, self._count = ctx, float(width), len(points)
+        self.prog = load_program(ctx, "line")
+        rgba = _rgba(colors, self._count)
+        self.translucent = bool((rgba[:, 3] < 1.0).any())
+        self.vbo_pos = ctx.buffer(ribbon(points, self.width).tobytes())
+        self.vbo_color = ctx.buffer(np.repeat(rgba, 2, axis=0).tobytes())
+        self.vao = ctx.vertex_array(self.prog, [(self.vbo_pos, "3f", "in_position"),
+                                                (self.vbo_color, "4f", "in_color")])
+        self.center = points.mean(axis=0)
+
+    @property
+    def draw_order(self) -> int:
+        return TRANSLUCENT if self.translucent else OPAQUE
+
+    def update(self, points: np.ndarray | None = None, colors: np.ndarray | None = None) -> None:
+        """Rewrite points and/or colours in place (same point count)."""
+        if points is not None:
+            points = np.asarray(points, dtype=np.float32)
+            if points.shape != (self._count, 3):
+                raise ValueError(f"line update needs ({self._count}, 3) points, got {points.shape}.")
+            self.vbo_pos.write(ribbon(points, self.width).tobytes())
+            self.center = points.mean(axis=0)
+        if colors is not None:
+            rgba = _rgba(colors, self._count)
+            self.vbo_color.write(np.repeat(rgba, 2, axis=0).tobytes())
+            self.translucent = bool((rgba[:, 3] < 1.0).any())
+
+    def draw(self, view: np.ndarray, proj: np.ndarray, cut_height: float = float("inf")) -> None:
+        self.prog["u_view"].write(mat4_bytes(view))
+        self.prog["u_proj"].write(mat4_bytes(proj))
+        self.vao.render(moderngl.TRIANGLE_STRIP)
+
+    def release(self) -> None:
+        for obj in (self.vao, self.vbo_pos, self.vbo_color, self.prog):
+            obj.release()

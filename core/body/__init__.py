@@ -1,0 +1,1 @@
+"""Body model, pose parameterisations and rotation utilities."""

@@ -1,0 +1,9 @@
+"""Shared test set-up: the thread policy DESIGN.md asks for, before torch loads."""
+
+import os
+
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import torch  # noqa: E402
+
+torch.set_num_threads(2)
