@@ -15,6 +15,7 @@ import functools
 import logging
 import os
 from dataclasses import astuple
+from pathlib import Path
 
 import torch
 
@@ -55,13 +56,18 @@ def _quiet_warp() -> None:
         pass
 
 
+def cache_dir() -> Path:
+    """Where Anny's model cache lives: $ANNY_CACHE_DIR, else .cache/anny inside the checkout."""
+    return Path(os.environ.get("ANNY_CACHE_DIR", str(ANNY_CACHE)))
+
+
 @functools.cache
 def _anny_model(topology: str):
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     _quiet_warp()
     import anny
 
-    anny.paths.set_anny_cache_path(os.environ.get("ANNY_CACHE_DIR", str(ANNY_CACHE)))
+    anny.paths.set_anny_cache_path(cache_dir())
     model = anny.Anny(topology=topology).to(torch.float32)
     model.eval()
     return model

@@ -50,12 +50,12 @@ def write_builtins() -> list[Path]:
     return paths
 
 
-def resolve_scene(spec: str) -> Scene:
+def resolve_scene(spec: str, up: str | None = None, units: str | None = None) -> Scene:
     """A built-in scene name or a mesh path -> Scene; anything else is the user's mistake."""
     if spec in BUILTINS:
         return load_scene(builtin_path(spec), name=spec)
     if Path(spec).suffix or Path(spec).exists():
-        return load_scene(spec)
+        return load_scene(spec, up=up, units=units)
     raise UserError(f"unknown scene {spec!r}: give a mesh path or one of {', '.join(BUILTINS)} "
                     "(see `scenemotion scenes`).")
 

@@ -95,12 +95,13 @@ def walkable(q: SceneQueries, grid: FloorGrid, body: HumanCylinder = HumanCylind
     # Support: the first surface below the band must be the floor (z ~ 0).
     low = np.column_stack([xy, np.full(n, body.z_bottom)])
     down = q.cast(low, np.tile([0.0, 0.0, -1.0], (n, 1)))
-    support = np.abs(body.z_bottom - down.t) <= floor_tolerance
+    support = np.abs(body.z_bottom - down.t) <= floor_tolerance + 1e-4  # hit distances are float32
     blocked, support = blocked.reshape(fine.shape), support.reshape(fine.shape)
     clearance = ndimage.distance_transform_edt(~blocked) * fine.cell if blocked.any() else np.full(fine.shape, np.inf)
     centre = (slice(oversample // 2, None, oversample),) * 2  # the fine cell centred on each grid cell
-    # An obstacle may lie anywhere in its blocked fine cell, up to half its diagonal nearer than its centre.
-    free = clearance[centre] - fine.cell * 0.71 >= body.radius
+    # Only fine-cell centres are tested, so an obstacle may reach up to one fine cell past the last
+    # blocked centre along each axis: a diagonal of 1.42 fine cells at a corner.
+    free = clearance[centre] - fine.cell * 1.42 >= body.radius
     return free & support[centre]
 
 

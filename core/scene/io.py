@@ -9,7 +9,6 @@ from __future__ import annotations
 import io
 import json
 import os
-import secrets
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -17,6 +16,7 @@ import numpy as np
 import trimesh
 
 from core.errors import UserError
+from core.fileio import write_atomically
 from core.scene import labels as L
 from core.scene.scene import Door, Normalisation, Scene, SceneObject
 from core.scene.solid import make_solid
@@ -116,7 +116,7 @@ def save_glb(parts: list[tuple[str, np.ndarray, np.ndarray]], path: str | os.Pat
                                np.asarray(faces, np.int64), process=False)
         glb.add_geometry(mesh, node_name=node, geom_name=node)
     path = Path(path)
-    _write_all({path: glb.export(file_type="glb"),
+    write_atomically({path: glb.export(file_type="glb"),
                 _sidecar_path(path): _sidecar_bytes(objects, doors, name)})
 
 
@@ -127,7 +127,7 @@ def save_ply(scene: Scene, path: str | os.PathLike) -> None:
     labels = io.BytesIO()
     np.save(labels, scene.labels.astype(np.uint8))
     # The sidecar is always rewritten so a stale one never attaches old objects to this mesh.
-    _write_all({path: mesh.export(file_type="ply"),
+    write_atomically({path: mesh.export(file_type="ply"),
                 _stem_path(path, ".labels.npy"): labels.getvalue(),
                 _sidecar_path(path): _sidecar_bytes(scene.objects, scene.doors, scene.name)})
 
@@ -387,19 +387,3 @@ def _read_sidecar(path: Path) -> dict:
     except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, AttributeError) as exc:
         raise UserError(f"{sidecar} is malformed ({_reason(exc)}); fix it or delete it.") from exc
     return {"name": data.get("name"), "objects": objects, "doors": doors}
-
-
-def _write_all(files: dict[Path, bytes]) -> None:
-    """Write every file under a temporary name in its folder first, then rename them all into place."""
-    temps: list[Path] = []
-    try:
-        for target, data in files.items():
-            temps.append(target.with_name(f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"))
-            # open(..., "xb") rather than mkstemp: the file gets the user's umask, not mode 0600.
-            with open(temps[-1], "xb") as handle:
-                handle.write(data)
-        for temp, target in zip(temps, files):
-            os.replace(temp, target)
-    finally:
-        for temp in temps:
-            temp.unlink(missing_ok=True)

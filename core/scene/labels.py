@@ -14,7 +14,7 @@ MPCAT40: tuple[str, ...] = (
 ID: dict[str, int] = {name: i for i, name in enumerate(MPCAT40)}
 
 VOID, WALL, FLOOR, CHAIR, DOOR, TABLE = 0, 1, 2, 3, 4, 5
-CABINET, SOFA, BED, STOOL, SHELVING, MISC = 7, 10, 11, 19, 31, 40
+CABINET, SOFA, BED, CEILING, STOOL, SHELVING, MISC = 7, 10, 11, 17, 19, 31, 40
 
 # Everyday object names that are not mpcat40 class names themselves (as ScanNet/Matterport map them).
 ALIASES: dict[str, str] = {

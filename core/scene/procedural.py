@@ -69,7 +69,7 @@ class Layout:
     keepouts: list[tuple[str, Rect]] = field(default_factory=list)  # (owner, zone kept free)
 
 
-def _footprint(room_type: str, rng: np.random.Generator) -> list[Rect]:
+def _footprint(room_type: str, rng: np.random.Generator, size: tuple[float, float] | None) -> list[Rect]:
     w_rng, d_rng = {
         "bedroom": ((3.4, 5.0), (3.2, 4.5)),
         "living_room": ((4.5, 6.5), (3.8, 5.5)),
@@ -77,7 +77,7 @@ def _footprint(room_type: str, rng: np.random.Generator) -> list[Rect]:
         "studio": ((5.0, 7.0), (4.2, 6.0)),
         "apartment": ((6.5, 8.5), (5.5, 7.0)),
     }[room_type]
-    w, d = rng.uniform(*w_rng), rng.uniform(*d_rng)
+    w, d = size or (rng.uniform(*w_rng), rng.uniform(*d_rng))
     if room_type != "apartment":
         return [Rect(0, 0, w, d)]
     # L shape: a full-depth wing on the left plus a shallower wing on the right.
@@ -263,9 +263,9 @@ PLANS: dict[str, list[tuple[str, ...]]] = {
 }
 
 
-def plan_layout(room_type: str, rng: np.random.Generator) -> Layout:
-    """Footprint, walls, doors and furniture positions for one room (no meshes yet)."""
-    floor = _footprint(room_type, rng)
+def plan_layout(room_type: str, rng: np.random.Generator, size: tuple[float, float] | None = None) -> Layout:
+    """Footprint, walls, doors and furniture positions for one room (no meshes yet); `size` fixes W x D."""
+    floor = _footprint(room_type, rng, size)
     lay = Layout(room_type, floor, _outline(floor), float(rng.uniform(2.5, 2.7)))
     _place_doors(lay, rng)
     for step in PLANS[room_type]:
@@ -364,12 +364,14 @@ def build_scene(lay: Layout, name: str, source: str) -> tuple[Scene, list[tuple[
 MAX_ATTEMPTS = 25
 
 
-def generate_room(seed: int, room_type: str | None = None, name: str | None = None) -> Scene:
-    """One procedural room, identical for the same (seed, room_type) on every machine."""
-    return generate_room_parts(seed, room_type, name)[0]
+def generate_room(seed: int, room_type: str | None = None, name: str | None = None,
+                  size: tuple[float, float] | None = None) -> Scene:
+    """One procedural room, identical for the same (seed, room_type, size) on every machine."""
+    return generate_room_parts(seed, room_type, name, size)[0]
 
 
-def generate_room_parts(seed: int, room_type: str | None = None, name: str | None = None):
+def generate_room_parts(seed: int, room_type: str | None = None, name: str | None = None,
+                        size: tuple[float, float] | None = None):
     """`generate_room` plus the named per-object parts (for writing a GLB with node names).
 
     Layouts that fail `room_problems` (a seat nobody can reach, doorways cut off) are redrawn from
@@ -382,7 +384,7 @@ def generate_room_parts(seed: int, room_type: str | None = None, name: str | Non
     if room_type not in ROOM_TYPES:
         raise ValueError(f"unknown room type {room_type!r}; choose one of {', '.join(ROOM_TYPES)}")
     for _ in range(MAX_ATTEMPTS):
-        scene, parts = build_scene(plan_layout(room_type, rng), name or f"{room_type}_{seed}",
+        scene, parts = build_scene(plan_layout(room_type, rng, size), name or f"{room_type}_{seed}",
                                    f"procedural:{room_type}:{seed}")
         if not room_problems(scene):
             return scene, parts

@@ -1,0 +1,44 @@
+# scenemotion's task runner. `make run` and `make test` install whatever is missing first
+# (Debian packages, a venv in .venv, torch, the project, Anny's cache in .cache/anny); a second
+# run finds everything in place and starts in seconds.
+
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+INSTALLED := $(VENV)/.installed
+ANNY_CACHE := .cache/anny/.built
+# GL through Mesa (EGL offscreen, Xvfb for the window), libusb for open3d.
+DEBS := libgl1 libegl1 libgl1-mesa-dri libegl-mesa0 libglx-mesa0 libusb-1.0-0 xvfb xauth
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+export OMP_WAIT_POLICY := PASSIVE
+
+.PHONY: run test bench setup system-packages
+
+run: setup
+	$(VENV)/bin/scenemotion render --scene studio --out out/studio.png
+
+test: setup
+	$(PY) -m pytest -q
+
+bench: setup
+	$(VENV)/bin/scenemotion bench
+
+setup: system-packages $(INSTALLED) $(ANNY_CACHE)
+
+system-packages:
+	@missing=$$(for p in $(DEBS); do dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q "ok installed" || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+		echo "Installing Debian packages:" $$missing; \
+		$(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $$missing >/dev/null; \
+	fi
+
+# torch first, pinned to the CPU build that lies on these machines; the project's range accepts it.
+$(INSTALLED): pyproject.toml
+	@[ -x $(PY) ] || python3 -m venv $(VENV)
+	$(PY) -m pip install -q --disable-pip-version-check torch==2.13.0
+	$(PY) -m pip install -q --disable-pip-version-check -e ".[test]"
+	@touch $@
+
+$(ANNY_CACHE): $(INSTALLED)
+	$(PY) -m core.body.anny_cache
+	@touch $@

@@ -1,0 +1,127 @@
+"""The `scenemotion` command (DESIGN.md §2). Exit 0 on success, 2 on a user error, 1 on a bug."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import traceback
+from pathlib import Path
+
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch loads: 2 cores, no spinning
+
+from core.errors import UserError  # noqa: E402
+
+SHOW_CHOICES = ("scene", "grid", "body")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="scenemotion", description="Diverse, natural, scene-aware 3D human motion.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    sub.add_parser("scenes", help="list the built-in scenes").add_argument("--json", action="store_true")
+
+    r = sub.add_parser("render", help="draw a scene, its walkable grid or a body to a PNG (offscreen)")
+    r.add_argument("--scene", default=None, help="built-in scene name or mesh path (default: the default scene)")
+    r.add_argument("--show", choices=SHOW_CHOICES, default="scene")
+    r.add_argument("--pose", default="tpose", help="with --show body: tpose, stand, sit or lie")
+    r.add_argument("--view", choices=("three_quarter", "top", "front", "side"), default=None)
+    r.add_argument("--size", default="1280x960", help="image size WIDTHxHEIGHT")
+    r.add_argument("--up", default=None, help="override the mesh's up axis (x, y, z, -y, ...)")
+    r.add_argument("--units", default=None, choices=("m", "cm", "mm"), help="override the mesh's units")
+    r.add_argument("--out", required=True, help="output PNG path")
+
+    b = sub.add_parser("bench", help="time the hot paths against baselines measured in the same run")
+    b.add_argument("--json", action="store_true")
+    b.add_argument("--repeat", type=int, default=5)
+    return p
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise UserError(f"--size {text!r} is not WIDTHxHEIGHT, e.g. 1280x960.") from None
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise UserError(f"--size {text!r} is outside 16..8192 pixels per side.")
+    return w, h
+
+
+def _load(spec: str | None, up: str | None = None, units: str | None = None):
+    from core.scene.builtin import DEFAULT_SCENE, resolve_scene
+
+    return resolve_scene(spec or DEFAULT_SCENE, up=up, units=units)
+
+
+def cmd_scenes(args: argparse.Namespace) -> None:
+    from core.scene.builtin import BUILTINS, DEFAULT_SCENE
+
+    rows = []
+    for name, b in BUILTINS.items():
+        s = _load(name).summary()
+        rows.append({"name": name, "size_m": s["size_m"], "objects": sum(s["objects"].values()),
+                     "seats": len(_load(name).seats()), "doors": s["doors"], "default": name == DEFAULT_SCENE,
+                     "description": b.description})
+    if args.json:
+        print(json.dumps({"scenes": rows}))
+        return
+    print(f"{'name':<13}{'size (m)':<18}{'objects':>8}{'seats':>7}  description")
+    for r in rows:
+        size = " x ".join(f"{v:.1f}" for v in r["size_m"])
+        mark = " (default)" if r["default"] else ""
+        print(f"{r['name']:<13}{size:<18}{r['objects']:>8}{r['seats']:>7}  {r['description']}{mark}")
+
+
+def cmd_render(args: argparse.Namespace) -> None:
+    from app.render.pictures import body_picture, scene_picture
+    from app.render.png import check_png_path, save_png
+    from core.scene.builtin import BUILTINS
+
+    size, _ = _size(args.size), check_png_path(args.out)
+    if args.show == "body":
+        image = body_picture(args.pose, size, args.view or "front")
+    else:
+        scene = _load(args.scene, args.up, args.units)
+        if args.scene and args.scene not in BUILTINS:  # say what was done to the user's own mesh
+            print(scene.normalisation.describe(), file=sys.stderr)
+        image = scene_picture(scene, args.show, size, args.view)
+    save_png(image, args.out)
+    print(args.out)
+
+
+def cmd_bench(args: argparse.Namespace) -> None:
+    from app.bench import run_benchmarks
+
+    report = run_benchmarks(repeat=args.repeat)
+    if args.json:
+        print(json.dumps(report))
+        return
+    print(f"{'benchmark':<34}{'ms':>9}{'budget':>9}  baselines (ms, x slower than ours)")
+    for r in report["results"]:
+        budget = f"{r['budget_ms']:.0f}" if r["budget_ms"] is not None else "-"
+        base = ", ".join(f"{k} {v:.1f} ({v / r['ms']:.1f}x)" for k, v in r["baselines"].items())
+        print(f"{r['name']:<34}{r['ms']:>9.1f}{budget:>9}  {base}")
+
+
+COMMANDS = {"scenes": cmd_scenes, "render": cmd_render, "bench": cmd_bench}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        COMMANDS[args.command](args)
+    except UserError as e:
+        print(f"scenemotion: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    except Exception:  # a bug, not the user's fault: keep the traceback for the report
+        traceback.print_exc()
+        print("scenemotion: internal error (the traceback above is a bug; please report it).", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,41 @@
+"""Turn core results (scenes, grids, bodies) into renderables and legends; shared by CLI and studio."""
+
+from __future__ import annotations
+
+import moderngl
+import numpy as np
+
+from app.render.palette import class_color, semantic_colors
+from app.render.renderables import GridOverlay, MeshRenderable
+from core.scene import labels as L
+from core.scene.grid import FloorGrid
+from core.scene.scene import Scene
+
+CUT_LABELS = (L.WALL, L.DOOR, L.CEILING)  # what the cut-away removes above the cut height
+WALKABLE_RGBA = (46, 160, 67, 150)
+BLOCKED_RGBA = (200, 40, 40, 120)
+BODY_COLOR = (0.93, 0.72, 0.58)
+
+
+def scene_mesh(ctx: moderngl.Context, scene: Scene) -> MeshRenderable:
+    """The scene shaded in its semantic colours, walls cut away for views from above."""
+    return MeshRenderable(ctx, scene.vertices, scene.faces, semantic_colors(scene.labels), flat=True,
+                          cut=np.isin(scene.labels, CUT_LABELS))
+
+
+def scene_legend(scene: Scene) -> list[tuple[str, tuple[float, float, float]]]:
+    """(class name, colour) for every class present, most frequent first."""
+    ids, counts = np.unique(scene.face_labels, return_counts=True)
+    order = np.argsort(-counts)
+    return [(L.MPCAT40[i].replace("_", " "), class_color(int(i))) for i in ids[order]]
+
+
+def mask_overlay(ctx: moderngl.Context, grid: FloorGrid, mask: np.ndarray, on=WALKABLE_RGBA,
+                 off=BLOCKED_RGBA, z: float = 0.012) -> GridOverlay:
+    """A categorical two-colour overlay of a boolean grid mask (e.g. walkable / blocked)."""
+    rgba = np.where(mask[..., None], np.array(on, np.uint8), np.array(off, np.uint8)).astype(np.uint8)
+    return GridOverlay(ctx, grid.origin, grid.cell, rgba, z=z, border_px=1.0)
+
+
+def body_mesh(ctx: moderngl.Context, vertices: np.ndarray, faces: np.ndarray, color=BODY_COLOR) -> MeshRenderable:
+    return MeshRenderable(ctx, vertices, faces, np.asarray(color, np.float32))
