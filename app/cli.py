@@ -26,6 +26,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--scene", default=None, help="built-in scene name or mesh path (default: the default scene)")
     r.add_argument("--show", choices=SHOW_CHOICES, default="scene")
     r.add_argument("--pose", default="tpose", help="with --show body: tpose, stand, sit or lie")
+    r.add_argument("--body", default="anny", help="body model: anny (default) or smplx (needs your model files)")
+    r.add_argument("--body-model-dir", default=None, help="folder with SMPLX_*.npz, for --body smplx")
     r.add_argument("--view", choices=("three_quarter", "top", "front", "side"), default=None)
     r.add_argument("--size", default="1280x960", help="image size WIDTHxHEIGHT")
     r.add_argument("--up", default=None, help="override the mesh's up axis (x, y, z, -y, ...)")
@@ -80,7 +82,9 @@ def cmd_render(args: argparse.Namespace) -> None:
 
     size, _ = _size(args.size), check_png_path(args.out)
     if args.show == "body":
-        image = body_picture(args.pose, size, args.view or "front")
+        from core.body.backends import load_body
+
+        image = body_picture(load_body(args.body, args.body_model_dir), args.pose, size, args.view or "front")
     else:
         scene = _load(args.scene, args.up, args.units)
         if args.scene and args.scene not in BUILTINS:  # say what was done to the user's own mesh

@@ -12,7 +12,7 @@ from app.render.gl import create_offscreen_context
 from app.render.offscreen import render
 from app.render.views import BLOCKED_RGBA, WALKABLE_RGBA, body_mesh, mask_overlay, scene_legend, scene_mesh
 from app.render.renderables import MeshRenderable
-from core.body.anny_body import anny_body
+from core.body.model import BodyModel
 from core.body.poses import BODY_POSES, named_pose
 from core.body.support import lift_onto
 from core.errors import UserError
@@ -68,11 +68,10 @@ def _prop(pose_name: str, vertices: np.ndarray, joints: np.ndarray) -> tuple[tri
     return None, 0.0
 
 
-def body_picture(pose_name: str, size: tuple[int, int], view: str = "front") -> np.ndarray:
-    """An Anny body in a hand-written SMPL-22 pose, resting on the floor, a seat or a bed."""
+def body_picture(model: BodyModel, pose_name: str, size: tuple[int, int], view: str = "front") -> np.ndarray:
+    """A body in a hand-written SMPL-22 pose, resting on the floor, a seat or a bed."""
     if pose_name not in BODY_POSES:
         raise UserError(f"--pose {pose_name!r} is not one of {', '.join(BODY_POSES)}.")
-    model = anny_body()
     with torch.no_grad():
         out = model.forward(named_pose(pose_name))
     v, j = out.vertices[0].numpy(), out.joints[0].numpy()
@@ -97,4 +96,4 @@ def body_picture(pose_name: str, size: tuple[int, int], view: str = "front") -> 
         image = render(items, Camera.framing(bounds, view, aspect=w / h), w, h)
     finally:
         ctx.release()
-    return legend.draw_caption(image, f"Anny, SMPL-22 '{pose_name}' pose  |  pelvis at z={dz:.3f} m, {what}")
+    return legend.draw_caption(image, f"{model.name}, SMPL-22 '{pose_name}' pose  |  pelvis at z={dz:.3f} m, {what}")

@@ -109,3 +109,46 @@ def test_named_poses_are_valid_rotations():
 
 def test_smpl_axes_change_is_a_rotation():
     assert torch.isclose(torch.det(SMPL_TO_WORLD), torch.tensor(1.0))
+
+
+def test_smplx_backend_fails_with_one_clear_sentence(tmp_path, monkeypatch):
+    import builtins
+
+    from core.body.backends import load_body
+    from core.errors import UserError
+
+    with pytest.raises(UserError, match="--body-model-dir"):
+        load_body("smplx")
+    real_import = builtins.__import__
+
+    def no_smplx(name, *a, **kw):
+        if name == "smplx":
+            raise ImportError(name)
+        return real_import(name, *a, **kw)
+
+    monkeypatch.setattr(builtins, "__import__", no_smplx)
+    with pytest.raises(UserError, match=r"scenemotion\[smplx\]"):
+        load_body("smplx", str(tmp_path))
+    monkeypatch.setattr(builtins, "__import__", real_import)
+    # With the package present (a stand-in: its licence keeps it out of our dependencies), the missing
+    # model file is named, and a file that is not a model is reported as such.
+    import sys
+    import types
+
+    def create(path, **kw):
+        raise ValueError("not an SMPL-X archive")
+
+    monkeypatch.setitem(sys.modules, "smplx", types.SimpleNamespace(create=create))
+    with pytest.raises(UserError, match="SMPLX_NEUTRAL"):
+        load_body("smplx", str(tmp_path))
+    (tmp_path / "SMPLX_NEUTRAL.npz").write_bytes(b"junk")
+    with pytest.raises(UserError, match="could not be read"):
+        load_body("smplx", str(tmp_path))
+
+
+def test_unknown_body_backend():
+    from core.body.backends import load_body
+    from core.errors import UserError
+
+    with pytest.raises(UserError, match="anny"):
+        load_body("mannequin")
