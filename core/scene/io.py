@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+from scipy import sparse
+from scipy.sparse import csgraph
 
 from core.errors import UserError
 from core.fileio import write_atomically
@@ -40,6 +42,9 @@ TO_Z_UP: dict[str, np.ndarray] = {
 FACING_COS = 0.9  # a face "faces" an axis when its unit normal is within ~25 degrees of it
 UP_DOMINANCE = 2.0  # the up axis's net facing area must beat every other axis by this factor...
 UP_MIN_SHARE = 0.1  # ...and be at least this share of all surface area
+RESTING_MIN_PARTS = 4  # the resting-parts rule needs at least this many separate parts...
+RESTING_DOMINANCE = 1.5  # ...and its axis must beat every other by this factor
+RESTING_TOLERANCE = 0.002  # parts "share a level" within this share of the largest extent
 THIN_RATIO = 0.5  # the bbox is "obviously" thinnest along an axis below this share of the next one
 TYPICAL_EXTENT_M = 5.0  # unit detection picks the scale that makes the scene about room-sized
 FLOOR_BIN_M = 0.02
@@ -70,7 +75,7 @@ def load_scene(path: str | os.PathLike, up: str | None = None, units: str | None
     if areas.sum() == 0:
         raise UserError(f"{path} has only degenerate triangles (no surface area); export the mesh again.")
 
-    up, up_note = (up, _given_up_note(up)) if up else _detect_up(vertices, normals, areas, fmt)
+    up, up_note = (up, _given_up_note(up)) if up else _detect_up(vertices, faces, normals, areas, fmt)
     vertices = vertices @ TO_Z_UP[up].T
     normals = normals @ TO_Z_UP[up].T
     scale, unit_note = (scale, _given_units_note(scale)) if scale else _detect_units(vertices)
@@ -236,7 +241,32 @@ def _given_up_note(up: str) -> str:
     return f"Up axis given as {up.upper()}; {_rotation_clause(up)}."
 
 
-def _detect_up(vertices: np.ndarray, normals: np.ndarray, areas: np.ndarray, fmt: str) -> tuple[str, str]:
+def _resting_up(vertices: np.ndarray, faces: np.ndarray) -> tuple[str, int] | None:
+    """The signed axis along which the most separate parts share their lowest level (legs, walls and
+    furniture all stand on the floor); None when the mesh has too few parts or no clear winner."""
+    n = len(vertices)
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]]])
+    graph = sparse.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    count, part = csgraph.connected_components(graph, directed=False)
+    used = np.zeros(n, bool)
+    used[faces.ravel()] = True
+    if len(np.unique(part[used])) < RESTING_MIN_PARTS:
+        return None
+    tol = RESTING_TOLERANCE * float(np.ptp(vertices[used], axis=0).max())
+    scores = {}
+    for axis in range(3):
+        for sign in (1.0, -1.0):
+            low = np.full(count, np.inf)
+            np.minimum.at(low, part[used], sign * vertices[used, axis])
+            low = low[np.isfinite(low)]
+            scores[("" if sign > 0 else "-") + "xyz"[axis]] = int(np.bincount(((low - low.min()) / tol).astype(int)).max())
+    ranked = sorted(scores.items(), key=lambda kv: -kv[1])
+    (up, best), (_, second) = ranked[0], ranked[1]
+    return (up, best) if best >= RESTING_MIN_PARTS - 1 and best >= RESTING_DOMINANCE * second else None
+
+
+def _detect_up(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, areas: np.ndarray,
+               fmt: str) -> tuple[str, str]:
     convention = CONVENTION_UP[fmt]
     if fmt in ("GLB", "GLTF"):
         return convention, f"Detected Y-up (glTF convention); {_rotation_clause(convention)}."
@@ -251,6 +281,11 @@ def _detect_up(vertices: np.ndarray, normals: np.ndarray, areas: np.ndarray, fmt
         share = abs(net[best]) / areas.sum()
         return up, (f"Detected {up.upper()}-up (net {share:.0%} of the surface area faces that way, "
                     f"as floors and seats do); {_rotation_clause(up)}.")
+    resting = _resting_up(vertices, faces)
+    if resting is not None:
+        up, count = resting
+        return up, (f"Detected {up.upper()}-up ({count} separate parts rest on one level along it, as "
+                    f"furniture stands on a floor); {_rotation_clause(up)}.")
     extent = np.ptp(vertices, axis=0)
     thin, middle = np.argsort(extent)[:2]
     if extent[thin] < THIN_RATIO * extent[middle]:

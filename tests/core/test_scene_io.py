@@ -377,3 +377,20 @@ def test_malformed_scene_sidecar(tmp_path):
     with pytest.raises(UserError, match="malformed") as exc:
         load_scene(path)
     assert_one_sentence_about(exc, sidecar)
+
+
+def test_closed_solid_room_saved_y_up_in_mm_loads_z_up_metres(tmp_path):
+    # A room built of closed parts (boxes) has no net upward-facing area: the loader must find the up
+    # axis from the parts that rest on the floor.
+    from core.scene.procedural import generate_room
+
+    room = generate_room(100_011, "bedroom")
+    to_y_up = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])  # a proper rotation: Z-up -> Y-up
+    v = room.vertices @ to_y_up.T * 1000.0 + np.array([0.0, 120.0, 0.0])  # millimetres, floor at 12 cm
+    path = tmp_path / "room_yup_mm.ply"
+    trimesh.Trimesh(v, room.faces, process=False).export(path)
+    scene = load_scene(path)
+    notes = " ".join(scene.normalisation.notes)
+    assert "Y-up" in notes and "millimetres" in notes and "0.12" in notes
+    assert np.allclose(np.ptp(scene.vertices, axis=0), np.ptp(room.vertices, axis=0), atol=1e-3)
+    assert abs(scene.vertices[:, 2].min() - room.vertices[:, 2].min()) < 1e-3  # the floor slab top is at z=0
