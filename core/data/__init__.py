@@ -1,0 +1,1 @@
+"""Training data: procedural poses, motions and paths, and imported real mocap clips."""

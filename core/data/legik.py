@@ -1,0 +1,93 @@
+"""Analytic two-bone leg IK on SMPL-22, vectorised over frames (numpy, float64).
+
+The generators plant feet by construction: they say where each ankle is and how each foot is
+oriented, and this module returns the hip, knee and ankle local rotations that put them there.
+The knee bends towards a given forward direction; twist is fixed by keeping each segment's rest
+forward axis (SMPL +z) in the bend plane, so the knee acts as a hinge.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from core.body.skeleton import INDEX, Skeleton
+
+_EPS = 1e-9
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), _EPS)
+
+
+def _orthogonal_part(v: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """Unit component of v orthogonal to the unit `axis`."""
+    return _unit(v - np.sum(v * axis, axis=-1, keepdims=True) * axis)
+
+
+def frame_of(primary: np.ndarray, secondary: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) orthonormal frame whose columns are primary, secondary (made orthogonal), their cross."""
+    u = _unit(primary)
+    v = _orthogonal_part(secondary, u)
+    return np.stack([u, v, np.cross(u, v)], axis=-1)
+
+
+def align(rest_dir: np.ndarray, rest_fwd: np.ndarray, dir_: np.ndarray, fwd: np.ndarray) -> np.ndarray:
+    """Rotation taking the rest (direction, forward) pair onto the target pair (direction exactly)."""
+    return frame_of(dir_, fwd) @ np.swapaxes(frame_of(rest_dir, rest_fwd), -1, -2)
+
+
+@dataclass(frozen=True)
+class Leg:
+    """Indices and rest offsets of one leg of a skeleton."""
+
+    hip: int
+    knee: int
+    ankle: int
+    foot: int
+    hip_offset: np.ndarray  # pelvis -> hip, SMPL body axes
+    thigh: np.ndarray  # hip -> knee
+    shin: np.ndarray  # knee -> ankle
+    toe: np.ndarray  # ankle -> foot (toe) joint
+
+    @classmethod
+    def of(cls, skeleton: Skeleton, side: str) -> "Leg":
+        idx = [INDEX[f"{side}_{j}"] for j in ("hip", "knee", "ankle", "foot")]
+        off = skeleton.offsets.double().numpy()
+        return cls(*idx, *(off[i] for i in idx))
+
+
+_FWD = np.array([0.0, 0.0, 1.0])  # SMPL body forward
+
+
+def leg_ik(leg: Leg, root: np.ndarray, trans: np.ndarray, ankle: np.ndarray, foot: np.ndarray,
+           forward: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Local rotations (hip, knee, ankle), each (N, 3, 3), for world targets.
+
+    root: (N,3,3) pelvis global rotation (the hip's parent); trans: (N,3) pelvis position;
+    ankle: (N,3) ankle target; foot: (N,3,3) desired global rotation of the ankle joint;
+    forward: (N,3) world direction the knee points to. Unreachable targets are approached as
+    closely as the leg allows (fully stretched towards them).
+    """
+    l1, l2 = np.linalg.norm(leg.thigh), np.linalg.norm(leg.shin)
+    hip = trans + root @ leg.hip_offset
+    d_vec = ankle - hip
+    d = np.clip(np.linalg.norm(d_vec, axis=-1), abs(l1 - l2) + 1e-4, l1 + l2 - 1e-4)
+    d_hat = _unit(d_vec)
+    bend = _orthogonal_part(forward, d_hat)
+    cos_a = np.clip((l1 ** 2 + d ** 2 - l2 ** 2) / (2 * l1 * d), -1.0, 1.0)
+    knee = hip + l1 * (cos_a[:, None] * d_hat + np.sqrt(1 - cos_a ** 2)[:, None] * bend)
+    reach = hip + d[:, None] * d_hat  # the ankle where the leg can put it
+    root_t = np.swapaxes(root, -1, -2)
+    # Hip: thigh along hip->knee, its forward axis in the bend plane, facing the knee's bend side.
+    thigh_dir = root_t @ (knee - hip)[..., None]
+    r_hip = align(leg.thigh, _FWD, thigh_dir[..., 0], (root_t @ _orthogonal_part(forward, _unit(knee - hip))[..., None])[..., 0])
+    g_hip = root @ r_hip
+    g_hip_t = np.swapaxes(g_hip, -1, -2)
+    shin_dir = g_hip_t @ (reach - knee)[..., None]
+    shin_fwd = g_hip_t @ _orthogonal_part(forward, _unit(reach - knee))[..., None]
+    r_knee = align(leg.shin, _FWD, shin_dir[..., 0], shin_fwd[..., 0])
+    g_knee = g_hip @ r_knee
+    r_ankle = np.swapaxes(g_knee, -1, -2) @ foot
+    return r_hip, r_knee, r_ankle

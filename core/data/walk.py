@@ -1,0 +1,230 @@
+"""Procedural walking along any 2D path, with planted feet.
+
+The pelvis travels the path by arc length σ with an ease-in/ease-out speed profile. Footprints are
+laid along the path and every gait event is defined in σ, not in time, so feet stay still when
+the body slows or stops. Each foot is either flat on its print, rolling over its toe (heel off, the
+toe joint fixed) or swinging to its next print; the leg IK then turns those targets into joint
+rotations. Arms swing against the legs, proportional to the feet's separation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from scipy.ndimage import gaussian_filter1d
+from scipy.spatial.transform import Rotation
+
+from core.body.anny_body import anny_body
+from core.body.skeleton import INDEX, NUM_JOINTS, Skeleton, standing_root
+from core.data.legik import Leg, leg_ik
+from core.data.motion import FPS, Motion
+
+
+@dataclass(frozen=True)
+class WalkStyle:
+    """Per-sample variation of one walk."""
+
+    speed: float = 1.2  # m/s cruising
+    step: float = 0.65  # m between consecutive footprints
+    width: float = 0.18  # m between left and right prints
+    lift: float = 0.09  # m swing-foot clearance
+    arm_swing: float = 0.35  # rad of shoulder swing per metre of foot separation
+    lean: float = 0.06  # rad forward trunk lean
+    ramp: float = 0.8  # s to speed up / slow down
+
+    @classmethod
+    def sample(cls, rng: np.random.Generator) -> "WalkStyle":
+        speed = rng.uniform(0.8, 1.6)
+        # Step length grows with speed (cadence 1.45-2.1 Hz over 0.8-1.6 m/s, as people walk).
+        step = 0.55 + 0.2 * (speed - 0.8) / 0.8 + rng.normal(0, 0.02)
+        return cls(speed, float(step), rng.uniform(0.14, 0.22), rng.uniform(0.06, 0.12),
+                   rng.uniform(0.25, 0.5), rng.uniform(0.02, 0.1), rng.uniform(0.6, 1.0))
+
+
+def _arc(path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    keep = np.concatenate([[True], seg > 1e-6])
+    path = path[keep]
+    return path, np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+
+
+def _at(path: np.ndarray, s: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    return np.stack([np.interp(sigma, s, path[:, 0]), np.interp(sigma, s, path[:, 1])], axis=-1)
+
+
+def _headings(path: np.ndarray, s: np.ndarray, sigma: np.ndarray, smooth: float) -> np.ndarray:
+    """Tangent heading at σ, looking a little ahead and smoothed so the body turns before a corner."""
+    ahead = _at(path, s, np.clip(sigma + smooth, 0, s[-1])) - _at(path, s, np.clip(sigma - smooth, 0, s[-1]))
+    h = np.unwrap(np.arctan2(ahead[:, 1], ahead[:, 0]))
+    return h
+
+
+def _speed_profile(length: float, style: WalkStyle, fps: float, hold: float = 0.3) -> np.ndarray:
+    """σ per frame: stand `hold` s, ease in, cruise, ease out, stand."""
+    v, ramp = style.speed, style.ramp
+    if v * ramp > length:  # too short to reach cruising speed
+        v = length / ramp
+    cruise = (length - v * ramp) / v
+    t = np.arange(0, hold + 2 * ramp + cruise + hold, 1 / fps)
+    u = t - hold
+    # Smoothstep speed ramps: distance covered during a ramp is v * ramp / 2.
+    def ramp_dist(x):
+        x = np.clip(x / ramp, 0, 1)
+        return v * ramp * (x ** 3 - x ** 4 / 2)
+    sigma = ramp_dist(u) + v * np.clip(u - ramp, 0, cruise) + (v * ramp / 2 - ramp_dist(ramp - np.clip(u - ramp - cruise, 0, ramp)))
+    return np.clip(sigma, 0, length)
+
+
+@dataclass
+class _Steps:
+    side: np.ndarray  # (K,) 0 left, 1 right
+    at: np.ndarray  # (K,) arc length of each print
+    land: np.ndarray  # (K,) σ at which the swing onto it ends (-inf for the initial prints)
+    lift: np.ndarray  # (K,) σ at which the foot leaves this print (inf for the final prints)
+
+
+def _plan_steps(length: float, step: float) -> _Steps:
+    """Both feet start side by side at σ=0; the right foot steps first; both end side by side at σ=length."""
+    double, swing = 0.1 * step, 0.9 * step
+    side, at, land = [0, 1], [0.0, 0.0], [-np.inf, -np.inf]
+    end = -double  # σ where the last swing ended; the first swing starts as the pelvis sets off
+    foot = 1
+    while end + step + 0.45 * step < length - 0.5 * step:  # leave room for the two closing steps
+        end += step
+        side.append(foot)
+        at.append(end + 0.45 * step)  # a foot lands ahead of the pelvis
+        land.append(end)
+        foot = 1 - foot
+    # Closing steps: this foot, then the other, come beside the end point within the σ that is left.
+    share = (length - max(end, 0.0)) / 2
+    for f in (foot, 1 - foot):
+        end = max(end, 0.0) + share
+        side.append(f)
+        at.append(length)
+        land.append(end)
+    side, at, land = np.array(side), np.array(at), np.array(land)
+    lift = np.full(len(side), np.inf)
+    for i in range(len(side)):
+        nxt = np.flatnonzero((side == side[i]) & (np.arange(len(side)) > i))
+        if len(nxt):
+            gap = land[nxt[0]] - max(land[i], 0.0)
+            lift[i] = land[nxt[0]] - min(swing, 0.9 * gap)
+    return _Steps(side, at, land, lift)
+
+
+def _foot_rotation(heading: np.ndarray, pitch: np.ndarray) -> np.ndarray:
+    """Global rotation of an ankle joint for a foot facing `heading` with its heel raised by `pitch`."""
+    upright = standing_root(torch.as_tensor(heading, dtype=torch.float64)).numpy()
+    # In SMPL body axes a heel-up toe-down pitch is a rotation about the lateral x axis.
+    return upright @ Rotation.from_rotvec(np.outer(pitch, [1.0, 0.0, 0.0])).as_matrix()
+
+
+def walk_motion(path: np.ndarray, style: WalkStyle | None = None, rng: np.random.Generator | None = None,
+                skeleton: Skeleton | None = None, fps: float = FPS) -> Motion:
+    """A person standing at path[0] walks the (N, 2) polyline and stops at its end."""
+    rng = rng or np.random.default_rng(0)
+    style = style or WalkStyle.sample(rng)
+    skeleton = skeleton or anny_body().skeleton()
+    path, s = _arc(np.asarray(path, np.float64))
+    length = s[-1]
+    sigma = _speed_profile(length, style, fps)
+    n = len(sigma)
+    heading = _headings(path, s, sigma, 0.25)
+    pelvis_xy = _at(path, s, sigma)
+    steps = _plan_steps(length, style.step)
+
+    legs = {side: Leg.of(skeleton, side) for side in ("left", "right")}
+    off = skeleton.offsets.double().numpy()
+    stand_h = anny_body().standing_pelvis_height()
+    ankle_h = stand_h + off[[1, 4, 7]].sum(0)[1]  # ankle height of an upright body (SMPL y is up)
+
+    # Footprints in the world: lateral offset from the path, facing the path there.
+    print_xy = _at(path, s, steps.at)
+    print_head = _headings(path, s, steps.at, 0.25)
+    normal = np.stack([-np.sin(print_head), np.cos(print_head)], axis=-1)
+    print_xy = print_xy + normal * (np.where(steps.side == 0, 0.5, -0.5) * style.width)[:, None]
+
+    targets = {}
+    for side_i, side in enumerate(("left", "right")):
+        targets[side] = _foot_track(steps, side_i, sigma, print_xy, print_head, legs[side], ankle_h, style)
+
+    # Pelvis: lowered so the leg reaches both prints in double support, leaning into the walk.
+    speed = np.gradient(sigma) * fps
+    drop = 0.015 + 0.04 * np.clip(speed / 1.6, 0, 1)
+    z = stand_h - drop
+    yaw_sway = 0.06 * _separation(targets, heading)  # pelvis turns with the forward leg
+    root = standing_root(torch.as_tensor(heading + yaw_sway)).numpy()
+    lean = style.lean * np.clip(speed / style.speed, 0, 1)
+    root = root @ Rotation.from_rotvec(np.outer(lean, [1.0, 0.0, 0.0])).as_matrix()
+    trans = np.column_stack([pelvis_xy, z])
+
+    rot = np.tile(np.eye(3), (n, NUM_JOINTS, 1, 1))
+    rot[:, 0] = root
+    forward = np.stack([np.cos(heading), np.sin(heading), np.zeros(n)], axis=-1)
+    for side in ("left", "right"):
+        leg = legs[side]
+        ankle, foot_rot = targets[side]
+        r_hip, r_knee, r_ankle = leg_ik(leg, root, trans, ankle, foot_rot, forward)
+        rot[:, leg.hip], rot[:, leg.knee], rot[:, leg.ankle] = r_hip, r_knee, r_ankle
+    _upper_body(rot, targets, heading, style, yaw_sway)
+    actions = np.full(n, "walk")
+    meta = {"generator": "walk", "speed": style.speed, "step": style.step, "length_m": float(length)}
+    return Motion.from_matrices(trans, rot, fps=fps, actions=actions, meta=meta)
+
+
+def _foot_track(steps: _Steps, side: int, sigma: np.ndarray, print_xy: np.ndarray, print_head: np.ndarray,
+                leg: Leg, ankle_h: float, style: WalkStyle) -> tuple[np.ndarray, np.ndarray]:
+    """Ankle position and ankle-joint rotation of one foot for every frame."""
+    mine = np.flatnonzero(steps.side == side)
+    n = len(sigma)
+    ankle, pitch, head = np.zeros((n, 3)), np.zeros(n), np.zeros(n)
+    roll = 0.3 * style.step  # σ over which the heel rises before toe-off
+    max_pitch = 0.5
+    for a, b in zip(mine[:-1], mine[1:]):
+        lift, land = steps.lift[a], steps.land[b]
+        # Stance on print a (flat, then rolling over the toe), then swing to print b.
+        on = (sigma >= (steps.land[a] if np.isfinite(steps.land[a]) else -np.inf)) & (sigma < lift)
+        flat_xyz = np.array([*print_xy[a], ankle_h])
+        u_roll = np.clip((sigma - (lift - roll)) / roll, 0, 1)
+        rot_a = _foot_rotation(np.full(n, print_head[a]), max_pitch * u_roll)
+        toe_world = flat_xyz + _foot_rotation(np.array([print_head[a]]), np.zeros(1))[0] @ leg.toe
+        rolled = toe_world - np.einsum("nij,j->ni", rot_a, leg.toe)
+        ankle[on], pitch[on], head[on] = rolled[on], (max_pitch * u_roll)[on], print_head[a]
+        sw = (sigma >= lift) & (sigma < land)
+        u = np.clip((sigma - lift) / max(land - lift, 1e-6), 0, 1)
+        e = u * u * (3 - 2 * u)
+        start = toe_world - _foot_rotation(np.array([print_head[a]]), np.array([max_pitch]))[0] @ leg.toe
+        end = np.array([*print_xy[b], ankle_h])
+        pos = start + (end - start) * e[:, None]
+        pos[:, 2] += style.lift * np.sin(np.pi * u)
+        ankle[sw], pitch[sw] = pos[sw], (max_pitch * (1 - e) ** 2)[sw]
+        head[sw] = (print_head[a] + (print_head[b] - print_head[a]) * e)[sw]
+    last = mine[-1]
+    done = sigma >= steps.land[last]
+    ankle[done] = [*print_xy[last], ankle_h]
+    pitch[done], head[done] = 0.0, print_head[last]
+    return ankle, _foot_rotation(head, pitch)
+
+
+def _separation(targets: dict, heading: np.ndarray) -> np.ndarray:
+    """Left ankle ahead of the right, along the heading, in metres (signed)."""
+    fwd = np.stack([np.cos(heading), np.sin(heading)], axis=-1)
+    return np.sum((targets["left"][0][:, :2] - targets["right"][0][:, :2]) * fwd, axis=-1)
+
+
+def _upper_body(rot: np.ndarray, targets: dict, heading: np.ndarray, style: WalkStyle, yaw_sway: np.ndarray) -> None:
+    sep = gaussian_filter1d(_separation(targets, heading), 2.0)
+    swing = style.arm_swing * sep / 0.3  # rad; the left arm swings forward when the right leg does
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        lower = Rotation.from_rotvec([0.0, 0.0, -sign * np.radians(75)]).as_matrix()
+        # +x rotation swings a hanging arm back: the left arm goes back as the left foot goes ahead.
+        fwd_swing = Rotation.from_rotvec(np.outer(sign * swing, [1.0, 0.0, 0.0])).as_matrix()
+        rot[:, INDEX[f"{side}_shoulder"]] = fwd_swing @ lower
+        bend = np.radians(12) + np.clip(sign * -swing, 0, None) * 0.6
+        rot[:, INDEX[f"{side}_elbow"]] = Rotation.from_rotvec(np.outer(-sign * bend, [0.0, 1.0, 0.0])).as_matrix()
+    # The trunk turns against the pelvis so the shoulders stay square to the path.
+    counter = Rotation.from_rotvec(np.outer(-yaw_sway / 2, [0.0, 1.0, 0.0])).as_matrix()
+    rot[:, INDEX["spine2"]] = counter
+    rot[:, INDEX["spine3"]] = counter
