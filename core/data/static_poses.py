@@ -94,16 +94,21 @@ def _upright(rng: np.random.Generator, pitch: float = 0.0, yaw: float = 0.0) -> 
     return rot
 
 
-def sample_sit(rng: np.random.Generator, seat: float | None = None) -> StaticPose:
+SIT_LEGS = ("together", "apart", "stretched", "crossed")
+
+
+def sample_sit(rng: np.random.Generator, seat: float | None = None, legs: tuple[str, ...] = SIT_LEGS) -> StaticPose:
+    """`legs` restricts the leg variants, e.g. to those with both feet on the floor for a transition."""
     seat = float(seat if seat is not None else rng.uniform(*SEAT_RANGE))
     lean = _d(rng.uniform(-20, 15))  # negative leans back
     rot = _upright(rng, pitch=lean)
-    legs = str(rng.choice(["together", "apart", "stretched", "crossed"]))
+    legs = str(rng.choice(list(legs)))
     reach = {"together": (0.30, 0.45), "apart": (0.30, 0.5), "stretched": (0.6, 0.85), "crossed": (0.3, 0.45)}[legs]
     half = {"together": (0.06, 0.12), "apart": (0.15, 0.3), "stretched": (0.06, 0.2), "crossed": (0.06, 0.12)}[legs]
     x, y = rng.uniform(*reach), rng.uniform(*half)
     pelvis = np.array([0.0, 0.0, seat + SIT_CUSHION])
-    _legs_to_floor(rot, pelvis, {"left": (x, y), "right": (x, -y)})
+    feet = {"left": (x, y), "right": (x, -y)}
+    _legs_to_floor(rot, pelvis, feet)
     if legs == "crossed":  # one thigh over the other: more hip flexion, adducted, knee bent
         s = rng.choice([1.0, -1.0])
         side = "left" if s > 0 else "right"
@@ -114,14 +119,19 @@ def sample_sit(rng: np.random.Generator, seat: float | None = None) -> StaticPos
     rot[INDEX["neck"]] = _rv(x=-lean * 0.5 + _d(rng.uniform(-10, 10)), y=_d(rng.uniform(-25, 25)))
     arms = str(rng.choice(["lap", "armrest", "behind_head", "down"], p=[0.4, 0.25, 0.15, 0.2]))
     _arms(rot, rng, arms)
-    return StaticPose("sit", rot, seat, {"seat": seat, "legs": legs, "arms": arms, "lean_deg": np.degrees(lean)})
+    return StaticPose("sit", rot, seat, {"seat": seat, "legs": legs, "arms": arms, "lean_deg": float(np.degrees(lean)),
+                                         "feet": {k: list(v) for k, v in feet.items()}})
 
 
 _LIE_ROOT = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # on the back, head to +x
 
 
-def sample_lie(rng: np.random.Generator, bed: float = 0.5) -> StaticPose:
-    side = str(rng.choice(["back", "left_side", "right_side", "front"], p=[0.45, 0.2, 0.2, 0.15]))
+LIE_SIDES = {"back": 0.45, "left_side": 0.2, "right_side": 0.2, "front": 0.15}  # and how often
+
+
+def sample_lie(rng: np.random.Generator, bed: float = 0.5, sides: tuple[str, ...] = tuple(LIE_SIDES)) -> StaticPose:
+    weights = np.array([LIE_SIDES[s] for s in sides])
+    side = str(rng.choice(list(sides), p=weights / weights.sum()))
     roll = {"back": 0.0, "left_side": -np.pi / 2, "right_side": np.pi / 2, "front": np.pi}[side]
     rot = np.tile(np.eye(3), (NUM_JOINTS, 1, 1))
     # Roll about the body's long (SMPL y) axis, which lies along +x.
@@ -150,12 +160,14 @@ def sample_stand(rng: np.random.Generator) -> StaticPose:
     shift = rng.uniform(-0.04, 0.04)  # weight on one leg
     stand_h = anny_body().standing_pelvis_height() - rng.uniform(0.0, 0.02)
     stagger = rng.uniform(-0.1, 0.1)
-    _legs_to_floor(rot, np.array([0.0, shift, stand_h]), {"left": (stagger, w), "right": (-stagger, -w)})
+    feet = {"left": (stagger, w - shift), "right": (-stagger, -w - shift)}  # relative to the pelvis
+    _legs_to_floor(rot, np.array([0.0, 0.0, stand_h]), feet)
     _spine(rot, _d(rng.uniform(-5, 8)), _d(rng.uniform(-15, 15)), _d(rng.uniform(-5, 5)))
     rot[INDEX["neck"]] = _rv(x=_d(rng.uniform(-15, 15)), y=_d(rng.uniform(-35, 35)))
     arms = str(rng.choice(["down", "lap", "behind_head"], p=[0.6, 0.25, 0.15]))
     _arms(rot, rng, arms)
-    return StaticPose("stand", rot, 0.0, {"arms": arms, "stance_m": 2 * w})
+    return StaticPose("stand", rot, 0.0, {"arms": arms, "stance_m": float(2 * w),
+                                           "feet": {k: list(v) for k, v in feet.items()}})
 
 
 def sample_squat(rng: np.random.Generator) -> StaticPose:
@@ -166,10 +178,11 @@ def sample_squat(rng: np.random.Generator) -> StaticPose:
     h = stand_h - depth * (stand_h - 0.38)
     w = rng.uniform(0.12, 0.25)
     back = -0.12 - 0.18 * depth  # the pelvis sits back over the heels to keep balance
-    _legs_to_floor(rot, np.array([back, 0.0, h]), {"left": (0.02, w), "right": (0.02, -w)})
+    feet = {"left": (0.02 - back, w), "right": (0.02 - back, -w)}  # relative to the pelvis
+    _legs_to_floor(rot, np.array([0.0, 0.0, h]), feet)
     rot[INDEX["neck"]] = _rv(x=-lean * 0.6)
     _arms(rot, rng, str(rng.choice(["forward", "lap"])))
-    return StaticPose("squat", rot, 0.0, {"depth": depth})
+    return StaticPose("squat", rot, 0.0, {"depth": float(depth), "feet": {k: list(v) for k, v in feet.items()}})
 
 
 def sample_walk(rng: np.random.Generator) -> StaticPose:
