@@ -121,8 +121,38 @@ def _foot_rotation(heading: np.ndarray, pitch: np.ndarray) -> np.ndarray:
     return upright @ Rotation.from_rotvec(np.outer(pitch, [1.0, 0.0, 0.0])).as_matrix()
 
 
+@dataclass(frozen=True)
+class WalkEnds:
+    """How the walk starts and ends: facing and feet of the standing poses it joins (None: the path's)."""
+
+    start_heading: float | None = None
+    end_heading: float | None = None
+    start_feet: dict | None = None  # {"left": (x, y), "right": (x, y)} world ankle positions
+    end_feet: dict | None = None
+
+
+TURN_DISTANCE = 0.8  # m of path over which the body turns from a given start/end facing to the path's
+
+
+def _wrap(a: np.ndarray | float) -> np.ndarray:
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def _with_ends(h: np.ndarray, sigma: np.ndarray, length: float, ends: WalkEnds) -> np.ndarray:
+    """Blend the path heading into the given start and end facings near the two ends."""
+    out = h.copy()
+    near = min(TURN_DISTANCE, length / 2)
+    if ends.start_heading is not None:
+        w = 1 - np.clip(sigma / near, 0, 1) ** 2 * (3 - 2 * np.clip(sigma / near, 0, 1))
+        out += w * _wrap(ends.start_heading - h[0])
+    if ends.end_heading is not None:
+        u = np.clip((sigma - (length - near)) / near, 0, 1)
+        out += u * u * (3 - 2 * u) * _wrap(ends.end_heading - h[-1])
+    return out
+
+
 def walk_motion(path: np.ndarray, style: WalkStyle | None = None, rng: np.random.Generator | None = None,
-                skeleton: Skeleton | None = None, fps: float = FPS) -> Motion:
+                skeleton: Skeleton | None = None, fps: float = FPS, ends: WalkEnds = WalkEnds()) -> Motion:
     """A person standing at path[0] walks the (N, 2) polyline and stops at its end."""
     rng = rng or np.random.default_rng(0)
     style = style or WalkStyle.sample(rng)
@@ -131,7 +161,7 @@ def walk_motion(path: np.ndarray, style: WalkStyle | None = None, rng: np.random
     length = s[-1]
     sigma = _speed_profile(length, style, fps)
     n = len(sigma)
-    heading = _headings(path, s, sigma, 0.25)
+    heading = _with_ends(_headings(path, s, sigma, 0.25), sigma, length, ends)
     pelvis_xy = _at(path, s, sigma)
     steps = _plan_steps(length, style.step)
 
@@ -142,9 +172,13 @@ def walk_motion(path: np.ndarray, style: WalkStyle | None = None, rng: np.random
 
     # Footprints in the world: lateral offset from the path, facing the path there.
     print_xy = _at(path, s, steps.at)
-    print_head = _headings(path, s, steps.at, 0.25)
+    print_head = _with_ends(_headings(path, s, steps.at, 0.25), steps.at, length, ends)
     normal = np.stack([-np.sin(print_head), np.cos(print_head)], axis=-1)
     print_xy = print_xy + normal * (np.where(steps.side == 0, 0.5, -0.5) * style.width)[:, None]
+    for feet, index in ((ends.start_feet, (0, 1)), (ends.end_feet, (-2, -1))):
+        if feet is not None:  # the joined standing pose's own footprints
+            for i in index:
+                print_xy[i] = feet["left" if steps.side[i] == 0 else "right"]
 
     targets = {}
     for side_i, side in enumerate(("left", "right")):
