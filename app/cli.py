@@ -13,7 +13,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch loads: 2 cor
 
 from core.errors import UserError  # noqa: E402
 
-SHOW_CHOICES = ("scene", "grid", "body")
+SHOW_CHOICES = ("scene", "grid", "body", "motion")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -26,13 +26,24 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--scene", default=None, help="built-in scene name or mesh path (default: the default scene)")
     r.add_argument("--show", choices=SHOW_CHOICES, default="scene")
     r.add_argument("--pose", default="tpose", help="with --show body: tpose, stand, sit or lie")
+    r.add_argument("--motion", default=None, help="with --show motion: a motion npz (one clip) or a motions "
+                   "dataset npz with --index")
+    r.add_argument("--index", type=int, default=0, help="which motion of a dataset file")
+    r.add_argument("--kind", choices=("sheet", "trail"), default="sheet", help="with --show motion and a .png")
     r.add_argument("--body", default="anny", help="body model: anny (default) or smplx (needs your model files)")
     r.add_argument("--body-model-dir", default=None, help="folder with SMPLX_*.npz, for --body smplx")
     r.add_argument("--view", choices=("three_quarter", "top", "front", "side"), default=None)
     r.add_argument("--size", default="1280x960", help="image size WIDTHxHEIGHT")
     r.add_argument("--up", default=None, help="override the mesh's up axis (x, y, z, -y, ...)")
     r.add_argument("--units", default=None, choices=("m", "cm", "mm"), help="override the mesh's units")
-    r.add_argument("--out", required=True, help="output PNG path")
+    r.add_argument("--out", required=True, help="output path: .png (or .gif / .mp4 with --show motion)")
+
+    d = sub.add_parser("data", help="generate a training / evaluation dataset (npz + JSON card)")
+    d.add_argument("kind", choices=("poses", "motions", "paths"))
+    d.add_argument("--out", required=True, help="output folder")
+    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--count", type=int, default=None, help="poses, motions, or rooms for paths")
+    d.add_argument("--split", choices=("train", "test"), default="train")
 
     b = sub.add_parser("bench", help="time the hot paths against baselines measured in the same run")
     b.add_argument("--json", action="store_true")
@@ -80,6 +91,8 @@ def cmd_render(args: argparse.Namespace) -> None:
     from app.render.png import check_png_path, save_png
     from core.scene.builtin import BUILTINS
 
+    if args.show == "motion":
+        return _render_motion(args)
     size, _ = _size(args.size), check_png_path(args.out)
     if args.show == "body":
         from core.body.backends import load_body
@@ -92,6 +105,37 @@ def cmd_render(args: argparse.Namespace) -> None:
         image = scene_picture(scene, args.show, size, args.view)
     save_png(image, args.out)
     print(args.out)
+
+
+def _render_motion(args: argparse.Namespace) -> None:
+    from app.render.motion_pictures import check_motion_picture_path, save_motion_picture
+    from core.data.motion import load_motion_or_dataset
+
+    if not args.motion:
+        raise UserError("--show motion needs --motion FILE (a motion npz, e.g. from `scenemotion data motions`).")
+    check_motion_picture_path(args.out)
+    motion = load_motion_or_dataset(args.motion, args.index)
+    scene = _load(args.scene, args.up, args.units) if args.scene else None
+    result = save_motion_picture(motion, args.out, scene=scene, kind=args.kind)
+    print(result.note)
+
+
+DEFAULT_COUNTS = {"poses": 1000, "motions": 200, "paths": 20}
+
+
+def cmd_data(args: argparse.Namespace) -> None:
+    from core.data.datasets import write_dataset
+
+    count = args.count or DEFAULT_COUNTS[args.kind]
+    progress = None
+    if args.kind == "motions" and sys.stderr.isatty():
+        def progress(done: int, total: int) -> None:
+            print(f"\r{done}/{total} motions", end="", file=sys.stderr, flush=True)
+    kw = {"progress": progress} if args.kind == "motions" else {}
+    card = write_dataset(args.kind, args.out, args.seed, count, args.split, **kw)
+    if progress:
+        print(file=sys.stderr)
+    print(card)
 
 
 def cmd_bench(args: argparse.Namespace) -> None:
@@ -108,7 +152,7 @@ def cmd_bench(args: argparse.Namespace) -> None:
         print(f"{r['name']:<34}{r['ms']:>9.1f}{budget:>9}  {base}")
 
 
-COMMANDS = {"scenes": cmd_scenes, "render": cmd_render, "bench": cmd_bench}
+COMMANDS = {"scenes": cmd_scenes, "render": cmd_render, "data": cmd_data, "bench": cmd_bench}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -79,15 +79,18 @@ def leg_ik(leg: Leg, root: np.ndarray, trans: np.ndarray, ankle: np.ndarray, foo
     cos_a = np.clip((l1 ** 2 + d ** 2 - l2 ** 2) / (2 * l1 * d), -1.0, 1.0)
     knee = hip + l1 * (cos_a[:, None] * d_hat + np.sqrt(1 - cos_a ** 2)[:, None] * bend)
     reach = hip + d[:, None] * d_hat  # the ankle where the leg can put it
+    # The knee's hinge axis (the body's left, at rest) is normal to the bend plane. Each segment's front
+    # is its direction crossed with that axis: well defined even when a thigh points straight ahead
+    # (sitting, squatting), where "forward minus its thigh component" would vanish and flip.
+    hinge = _unit(np.cross(bend, d_hat))
     root_t = np.swapaxes(root, -1, -2)
-    # Hip: thigh along hip->knee, its forward axis in the bend plane, facing the knee's bend side.
-    thigh_dir = root_t @ (knee - hip)[..., None]
-    r_hip = align(leg.thigh, _FWD, thigh_dir[..., 0], (root_t @ _orthogonal_part(forward, _unit(knee - hip))[..., None])[..., 0])
+    thigh = _unit(knee - hip)
+    r_hip = align(leg.thigh, _FWD, (root_t @ thigh[..., None])[..., 0],
+                  (root_t @ np.cross(thigh, hinge)[..., None])[..., 0])
     g_hip = root @ r_hip
     g_hip_t = np.swapaxes(g_hip, -1, -2)
-    shin_dir = g_hip_t @ (reach - knee)[..., None]
-    shin_fwd = g_hip_t @ _orthogonal_part(forward, _unit(reach - knee))[..., None]
-    r_knee = align(leg.shin, _FWD, shin_dir[..., 0], shin_fwd[..., 0])
+    shin = _unit(reach - knee)
+    r_knee = align(leg.shin, _FWD, (g_hip_t @ shin[..., None])[..., 0], (g_hip_t @ np.cross(shin, hinge)[..., None])[..., 0])
     g_knee = g_hip @ r_knee
     r_ankle = np.swapaxes(g_knee, -1, -2) @ foot
     return r_hip, r_knee, r_ankle

@@ -85,3 +85,24 @@ def load_motion(path: str | Path) -> Motion:
                         f"{e}.") from None
     rotations = np.concatenate([root[:, None], body.reshape(len(body), 21, 3)], axis=1)
     return Motion(trans, rotations, fps, actions, meta)
+
+
+def load_motion_or_dataset(path: str | Path, index: int = 0) -> Motion:
+    """A single-clip npz, or clip `index` of a motions dataset written by `scenemotion data motions`."""
+    path = Path(path)
+    if not path.exists():
+        raise UserError(f"motion file {path} does not exist.")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            is_dataset = "offsets" in z
+    except (OSError, ValueError) as e:
+        raise UserError(f"{path} is not an npz file ({e}).") from None
+    if not is_dataset:
+        return load_motion(path)
+    from core.data.datasets import unpack_motions
+
+    with np.load(path, allow_pickle=False) as z:
+        motions = unpack_motions(dict(z))
+    if not 0 <= index < len(motions):
+        raise UserError(f"--index {index} is outside the {len(motions)} motions in {path}.")
+    return motions[index]

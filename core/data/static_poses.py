@@ -18,9 +18,9 @@ from scipy.spatial.transform import Rotation
 from core.body.anny_body import anny_body
 from core.body.model import Pose
 from core.body.skeleton import INDEX, NUM_JOINTS, standing_root
+from core.data.actions import ACTIONS
 from core.data.legik import Leg, leg_ik
 
-ACTIONS = ("sit", "lie", "stand", "walk", "squat")
 SEAT_RANGE = (0.35, 0.65)
 SIT_CUSHION = 0.09  # pelvis joint above the seat surface for a seated Anny (measured on the mesh)
 

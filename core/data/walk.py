@@ -131,6 +131,7 @@ class WalkEnds:
     end_feet: dict | None = None
 
 
+SCUFF = 0.12  # share of a swing at each end spent lifting / lowering the foot without travelling
 TURN_DISTANCE = 0.8  # m of path over which the body turns from a given start/end facing to the path's
 
 
@@ -203,7 +204,7 @@ def walk_motion(path: np.ndarray, style: WalkStyle | None = None, rng: np.random
         r_hip, r_knee, r_ankle = leg_ik(leg, root, trans, ankle, foot_rot, forward)
         rot[:, leg.hip], rot[:, leg.knee], rot[:, leg.ankle] = r_hip, r_knee, r_ankle
     _upper_body(rot, targets, heading, style, yaw_sway)
-    actions = np.full(n, "walk")
+    actions = np.where(speed < 0.1, "stand", "walk")  # standing still before setting off and after
     meta = {"generator": "walk", "speed": style.speed, "step": style.step, "length_m": float(length)}
     return Motion.from_matrices(trans, rot, fps=fps, actions=actions, meta=meta)
 
@@ -229,9 +230,13 @@ def _foot_track(steps: _Steps, side: int, sigma: np.ndarray, print_xy: np.ndarra
         sw = (sigma >= lift) & (sigma < land)
         u = np.clip((sigma - lift) / max(land - lift, 1e-6), 0, 1)
         e = u * u * (3 - 2 * u)
+        # The foot rises before it travels and comes down after, so the toe leaves and meets the floor
+        # vertically (no scuffing at toe-off or touch-down).
+        v = np.clip((u - SCUFF) / (1 - 2 * SCUFF), 0, 1)
+        travel = v * v * (3 - 2 * v)
         start = toe_world - _foot_rotation(np.array([print_head[a]]), np.array([max_pitch]))[0] @ leg.toe
         end = np.array([*print_xy[b], ankle_h])
-        pos = start + (end - start) * e[:, None]
+        pos = start + (end - start) * travel[:, None]
         pos[:, 2] += style.lift * np.sin(np.pi * u)
         ankle[sw], pitch[sw] = pos[sw], (max_pitch * (1 - e) ** 2)[sw]
         head[sw] = (print_head[a] + (print_head[b] - print_head[a]) * e)[sw]

@@ -13,7 +13,7 @@ from pathlib import Path
 from core.errors import UserError
 from core.paths import SCENES
 from core.scene.io import load_scene, save_glb
-from core.scene.procedural import SHOWCASE_SEEDS, generate_room_parts
+from core.scene.procedural import ROOM_TYPES, SHOWCASE_SEEDS, generate_room, generate_room_parts
 from core.scene.scene import Scene
 
 
@@ -54,6 +54,11 @@ def resolve_scene(spec: str, up: str | None = None, units: str | None = None) ->
     """A built-in scene name or a mesh path -> Scene; anything else is the user's mistake."""
     if spec in BUILTINS:
         return load_scene(builtin_path(spec), name=spec)
+    if spec.startswith("procedural:"):  # the provenance string of a generated room: procedural:TYPE:SEED
+        parts = spec.split(":")
+        if len(parts) != 3 or parts[1] not in ROOM_TYPES or not parts[2].isdigit():
+            raise UserError(f"scene {spec!r} is not procedural:TYPE:SEED with TYPE one of {', '.join(ROOM_TYPES)}.")
+        return generate_room(int(parts[2]), parts[1])
     if Path(spec).suffix or Path(spec).exists():
         return load_scene(spec, up=up, units=units)
     raise UserError(f"unknown scene {spec!r}: give a mesh path or one of {', '.join(BUILTINS)} "
