@@ -116,7 +116,7 @@ def _render_motion(args: argparse.Namespace) -> None:
     check_motion_picture_path(args.out)
     motion = load_motion_or_dataset(args.motion, args.index)
     scene = _load(args.scene, args.up, args.units) if args.scene else None
-    result = save_motion_picture(motion, args.out, scene=scene, kind=args.kind)
+    result = save_motion_picture(motion, args.out, scene=scene, kind=args.kind, view=args.view or "three_quarter")
     print(result.note)
 
 
