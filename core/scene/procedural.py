@@ -345,19 +345,13 @@ def build_scene(lay: Layout, name: str, source: str) -> tuple[Scene, list[tuple[
         shapes.append((pname, piece.label, meshes))
         bounds = np.stack([np.min([m.bounds[0] for m in meshes], 0), np.max([m.bounds[1] for m in meshes], 0)])
         objects.append(SceneObject(pname, piece.label, bounds.astype(np.float32), float(yaw), piece.seat_height))
-    parts, verts, faces, labs, offset = [], [], [], [], 0
-    for pname, lab, meshes in shapes:
-        m = trimesh.util.concatenate(meshes)
-        parts.append((pname, np.asarray(m.vertices, np.float32), np.asarray(m.faces, np.int32)))
-        verts.append(m.vertices)
-        faces.append(m.faces + offset)
-        labs.append(np.full(len(m.vertices), lab, np.uint8))
-        offset += len(m.vertices)
+    merged = [(pname, lab, trimesh.util.concatenate(meshes)) for pname, lab, meshes in shapes]
+    parts = [(pname, np.asarray(m.vertices, np.float32), np.asarray(m.faces, np.int32)) for pname, _, m in merged]
     doors = tuple(Door((lay.walls[i].a + _along(lay.walls[i]) * s).astype(np.float32),
                        lay.walls[i].normal.astype(np.float32), 0.9) for i, s in lay.doors)
     solid = union_parts([m for _, _, ms in shapes for m in ms])
-    scene = Scene(name, np.concatenate(verts).astype(np.float32), np.concatenate(faces).astype(np.int32),
-                  np.concatenate(labs), objects=tuple(objects), doors=doors, solid=solid, source=source)
+    scene = Scene.from_parts(name, [(lab, m.vertices, m.faces) for _, lab, m in merged], objects=tuple(objects),
+                             doors=doors, solid=solid, source=source)
     return scene, parts
 
 

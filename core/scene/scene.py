@@ -76,6 +76,14 @@ class Scene:
         if lab.shape != (len(v),):
             raise ValueError(f"scene {self.name!r}: {len(lab)} labels for {len(v)} vertices")
 
+    @classmethod
+    def from_parts(cls, name: str, parts: list[tuple[int, np.ndarray, np.ndarray]], **kwargs) -> "Scene":
+        """One labelled mesh from (label, vertices, faces) parts; `kwargs` go to the constructor."""
+        sizes = np.cumsum([0] + [len(v) for _, v, _ in parts])
+        return cls(name, np.concatenate([v for _, v, _ in parts]).astype(np.float32),
+                   np.concatenate([f + o for (_, _, f), o in zip(parts, sizes)]).astype(np.int32),
+                   np.concatenate([np.full(len(v), lab, np.uint8) for lab, v, _ in parts]), **kwargs)
+
     @property
     def bounds(self) -> np.ndarray:
         """(2, 3) min/max corner of the whole mesh."""

@@ -19,14 +19,8 @@ BODY = HumanCylinder()
 def scene_of(boxes) -> Scene:
     """Separate closed boxes ((min corner), (max corner), label) as a labelled mesh plus their union."""
     parts = [trimesh.creation.box(bounds=np.array([lo, hi], float)) for lo, hi, _ in boxes]
-    verts, faces, labels, offset = [], [], [], 0
-    for part, (_, _, label) in zip(parts, boxes):
-        verts.append(part.vertices)
-        faces.append(part.faces + offset)
-        labels.append(np.full(len(part.vertices), label, np.uint8))
-        offset += len(part.vertices)
-    return Scene("boxes", np.concatenate(verts).astype(np.float32), np.concatenate(faces).astype(np.int32),
-                 np.concatenate(labels), solid=union_parts(parts))
+    return Scene.from_parts("boxes", [(label, p.vertices, p.faces) for p, (_, _, label) in zip(parts, boxes)],
+                            solid=union_parts(parts))
 
 
 def table_boxes(x0, y0, x1, y1, top=0.75, th=0.04, leg=0.05):

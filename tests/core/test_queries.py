@@ -39,14 +39,8 @@ def box_mesh(lo, hi) -> trimesh.Trimesh:
 def scene_of(boxes, solid: bool = True) -> Scene:
     """A labelled display mesh of separate closed boxes (faces touching faces) plus their union."""
     parts = [box_mesh(lo, hi) for lo, hi, _ in boxes]
-    verts, faces, labels, offset = [], [], [], 0
-    for part, (_, _, label) in zip(parts, boxes):
-        verts.append(part.vertices)
-        faces.append(part.faces + offset)
-        labels.append(np.full(len(part.vertices), label, np.uint8))
-        offset += len(part.vertices)
-    return Scene("boxes", np.concatenate(verts).astype(np.float32), np.concatenate(faces).astype(np.int32),
-                 np.concatenate(labels), solid=union_parts(parts) if solid else None)
+    return Scene.from_parts("boxes", [(label, p.vertices, p.faces) for p, (_, _, label) in zip(parts, boxes)],
+                            solid=union_parts(parts) if solid else None)
 
 
 @pytest.fixture(scope="module")
