@@ -10,7 +10,10 @@ import trimesh
 from PIL import Image
 
 from app.cli import main
+from core.paths import ASSETS
 from core.scene.builtin import BUILTINS
+
+MOTIONS = ASSETS / "motions"
 
 
 def run(capsys, *argv):
@@ -116,3 +119,26 @@ def test_core_imports_no_gl_or_gui():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == ""
+
+
+def test_data_poses_writes_npz_and_card(capsys, tmp_path):
+    code, out, _ = run(capsys, "data", "poses", "--count", "5", "--seed", "3", "--out", str(tmp_path))
+    card = json.loads((tmp_path / "poses_train.json").read_text())
+    assert code == 0 and out.strip().endswith("poses_train.json")
+    assert card["count"] == 5 and card["seed"] == 3 and "sit" in card["action_table"]
+    with np.load(tmp_path / "poses_train.npz") as z:
+        assert z["rotations"].shape == (5, 22, 3) and len(z["action"]) == 5
+
+
+def test_data_rejects_bad_count(capsys, tmp_path):
+    code, _, err = run(capsys, "data", "poses", "--count", "-3", "--out", str(tmp_path))
+    assert code == 2 and "--count" in err
+
+
+def test_render_motion_sheet_of_a_shipped_clip(capsys, tmp_path):
+    out = tmp_path / "walk.png"
+    code, stdout, _ = run(capsys, "render", "--show", "motion", "--motion", str(MOTIONS / "walk.npz"),
+                          "--out", str(out))
+    assert code == 0 and out.exists() and "contact sheet" in stdout
+    code, _, err = run(capsys, "render", "--show", "motion", "--out", str(out))
+    assert code == 2 and "--motion" in err
