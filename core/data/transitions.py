@@ -17,7 +17,7 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from core.body.anny_body import anny_body
-from core.body.skeleton import standing_root
+from core.body.skeleton import INDEX, standing_root
 from core.data.legik import Leg, leg_ik
 from core.data.motion import FPS, Motion
 from core.data.static_poses import (StaticPose, sample_lie, sample_sit, sample_squat, sample_stand, settle)
@@ -61,8 +61,9 @@ def _blend(start: StaticPose, start_xy: np.ndarray, end: StaticPose, end_xy: np.
     return trans, rot
 
 
-def _plant(rot: np.ndarray, trans: np.ndarray, feet: dict) -> None:
-    """Re-solve both legs every frame so the ankles stay flat at the world `feet` positions."""
+def _plant(rot: np.ndarray, trans: np.ndarray, feet: dict, lift: np.ndarray | None = None) -> None:
+    """Re-solve both legs every frame so the ankles stay flat at the world `feet` positions, raised
+    by `lift` (N,) metres where given (a foot leaving the floor straight up)."""
     skel = anny_body().skeleton()
     off = skel.offsets.double().numpy()
     ankle_h = anny_body().standing_pelvis_height() + off[[1, 4, 7]].sum(0)[1]
@@ -72,8 +73,30 @@ def _plant(rot: np.ndarray, trans: np.ndarray, feet: dict) -> None:
     for side in ("left", "right"):
         leg = Leg.of(skel, side)
         target = np.tile([*feet[side], ankle_h], (n, 1))
+        if lift is not None:
+            target[:, 2] += lift
         r = leg_ik(leg, rot[:, 0], trans, target, flat, fwd)
         rot[:, leg.hip], rot[:, leg.knee], rot[:, leg.ankle] = r
+
+
+LEG_JOINTS = [INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("hip", "knee", "ankle")]
+
+
+def _lift_feet_first(rot: np.ndarray, trans: np.ndarray, feet: dict, share: float = 0.3, height: float = 0.12) -> None:
+    """Feet leave the floor vertically over the first `share` of the frames, then the legs swing on.
+
+    Without this, legs slerping from the floor towards a bed sweep the feet along the floor.
+    """
+    n = len(trans)
+    k = max(int(share * n), 2)
+    up = _smooth(np.linspace(0, 1, k))
+    target = rot[-1, LEG_JOINTS].copy()
+    head = rot[:k].copy()
+    _plant(head, trans[:k], feet, lift=height * up)
+    rot[:k, LEG_JOINTS] = head[:, LEG_JOINTS]
+    w = _smooth(np.linspace(0, 1, n - k + 1))[1:]
+    for i, j in enumerate(LEG_JOINTS):
+        rot[k:, j] = _slerp(head[-1, j][None], target[i][None], w)[:, 0]
 
 
 def _motion(trans, rot, fps, action_from: str, action_to: str, meta: dict) -> Motion:
@@ -90,7 +113,7 @@ def sit_down(rng: np.random.Generator, seat: float | None = None, fps: float = F
     settle([sit, stand])
     trans, rot = _blend(stand, stand_xy, sit, np.zeros(2), rng.uniform(1.2, 2.0), fps, feet,
                         lean=np.radians(rng.uniform(25, 40)))
-    return _motion(trans, rot, fps, "stand", "sit", {"generator": "sit_down", **_plain(sit.params)})
+    return _motion(trans, rot, fps, "stand", "sit", {"generator": "sit_down", **_plain(sit.params), "feet": feet})
 
 
 def squat_down(rng: np.random.Generator, fps: float = FPS) -> Motion:
@@ -123,6 +146,7 @@ def lie_down(rng: np.random.Generator, bed: float | None = None, fps: float = FP
     mid.pelvis_height = (edge.pelvis_height + lie.pelvis_height) / 2
     duration = rng.uniform(1.6, 2.4)
     t1, r1 = _blend(edge, np.zeros(2), mid, np.array([-0.2, 0.0]), duration / 2, fps, None, lean=0.0)
+    _lift_feet_first(r1, t1, first.meta["feet"])
     t2, r2 = _blend(mid, np.array([-0.2, 0.0]), lie, np.array([-0.45, 0.0]), duration / 2, fps, None, lean=0.0)
     whole = np.concatenate([first.pose().trans.double().numpy(), t1[1:], t2[1:]])
     rots = np.concatenate([first.pose().rotations.double().numpy(), r1[1:], r2[1:]])

@@ -117,7 +117,7 @@ def test_motion_dataset_segments_in_rooms(tmp_path):
     assert len(motions) == 3
     for m in motions:
         r = _feet(m)
-        assert r.skate_max < 0.03 and r.lowest_joint > -0.02
+        assert r.skate_max < 0.02 and r.lowest_joint > -0.02
         assert m.meta["start"]["action"] == m.actions[0] and m.meta["goal"]["action"] == m.actions[-1]
         assert "walk" in set(m.actions)
     again, _ = motion_dataset(2, 3)
