@@ -7,7 +7,6 @@ import json
 import os
 import sys
 import traceback
-from pathlib import Path
 
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch loads: 2 cores, no spinning
 

@@ -88,7 +88,7 @@ def _legs_to_floor(rot: np.ndarray, pelvis: np.ndarray, feet_xy: dict, heading: 
         rot[leg.hip], rot[leg.knee], rot[leg.ankle] = (x[0] for x in r)
 
 
-def _upright(rng: np.random.Generator, pitch: float = 0.0, yaw: float = 0.0) -> np.ndarray:
+def _upright(pitch: float = 0.0, yaw: float = 0.0) -> np.ndarray:
     rot = np.tile(np.eye(3), (NUM_JOINTS, 1, 1))
     rot[0] = standing_root(torch.tensor(yaw, dtype=torch.float64)).numpy() @ _rv(x=pitch)
     return rot
@@ -101,7 +101,7 @@ def sample_sit(rng: np.random.Generator, seat: float | None = None, legs: tuple[
     """`legs` restricts the leg variants, e.g. to those with both feet on the floor for a transition."""
     seat = float(seat if seat is not None else rng.uniform(*SEAT_RANGE))
     lean = _d(rng.uniform(-20, 15))  # negative leans back
-    rot = _upright(rng, pitch=lean)
+    rot = _upright(pitch=lean)
     legs = str(rng.choice(list(legs)))
     reach = {"together": (0.30, 0.45), "apart": (0.30, 0.5), "stretched": (0.6, 0.85), "crossed": (0.3, 0.45)}[legs]
     half = {"together": (0.06, 0.12), "apart": (0.15, 0.3), "stretched": (0.06, 0.2), "crossed": (0.06, 0.12)}[legs]
@@ -155,7 +155,7 @@ def sample_lie(rng: np.random.Generator, bed: float = 0.5, sides: tuple[str, ...
 
 
 def sample_stand(rng: np.random.Generator) -> StaticPose:
-    rot = _upright(rng, pitch=_d(rng.uniform(-3, 5)))
+    rot = _upright(pitch=_d(rng.uniform(-3, 5)))
     w = rng.uniform(0.08, 0.2)
     shift = rng.uniform(-0.04, 0.04)  # weight on one leg
     stand_h = anny_body().standing_pelvis_height() - rng.uniform(0.0, 0.02)
@@ -173,7 +173,7 @@ def sample_stand(rng: np.random.Generator) -> StaticPose:
 def sample_squat(rng: np.random.Generator) -> StaticPose:
     depth = rng.uniform(0.3, 1.0)  # 0 standing, 1 deepest
     lean = _d(20 + 35 * depth + rng.uniform(-8, 8))
-    rot = _upright(rng, pitch=lean)
+    rot = _upright(pitch=lean)
     stand_h = anny_body().standing_pelvis_height()
     h = stand_h - depth * (stand_h - 0.38)
     w = rng.uniform(0.12, 0.25)

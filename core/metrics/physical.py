@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
 from core.body.skeleton import INDEX, Skeleton
 from core.data.motion import Motion

@@ -290,12 +290,20 @@ def _box(x0, y0, z0, x1, y1, z1) -> trimesh.Trimesh:
     return trimesh.creation.box(extents=ext).apply_translation(((x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2))
 
 
+def _slab(w: Wall, s0: float, s1: float, z0: float, z1: float) -> trimesh.Trimesh:
+    """The piece of wall w between arc positions s0..s1 and heights z0..z1, outside the floor edge."""
+    p, q = w.a + _along(w) * s0, w.a + _along(w) * s1
+    o = -w.normal * WALL_T
+    xs, ys = [p[0], q[0], p[0] + o[0], q[0] + o[0]], [p[1], q[1], p[1] + o[1], q[1] + o[1]]
+    return _box(min(xs), min(ys), z0, max(xs), max(ys), z1)
+
+
 def _wall_shapes(lay: Layout) -> list[tuple[str, int, trimesh.Trimesh]]:
     """Wall boxes outside the floor edges, split around doorways, plus posts at convex corners."""
     out: list[tuple[str, int, trimesh.Trimesh]] = []
     h = lay.height
     for wi, w in enumerate(lay.walls):
-        t, n, length = _along(w), w.normal, _length(w)
+        length = _length(w)
         cuts = sorted(s for i, s in lay.doors if i == wi)
         spans, start = [], 0.0
         for s in cuts:
@@ -303,20 +311,14 @@ def _wall_shapes(lay: Layout) -> list[tuple[str, int, trimesh.Trimesh]]:
             start = s + DOOR_W / 2
         spans.append((start, length))
 
-        def slab(s0: float, s1: float, z0: float, z1: float) -> trimesh.Trimesh:
-            p, q = w.a + t * s0, w.a + t * s1
-            o = -n * WALL_T
-            xs, ys = [p[0], q[0], p[0] + o[0], q[0] + o[0]], [p[1], q[1], p[1] + o[1], q[1] + o[1]]
-            return _box(min(xs), min(ys), z0, max(xs), max(ys), z1)
-
         for k, (s0, s1) in enumerate(spans):
-            out.append((f"wall_{wi + 1}{'abc'[k] if len(spans) > 1 else ''}", L.WALL, slab(s0, s1, 0.0, h)))
+            out.append((f"wall_{wi + 1}{'abc'[k] if len(spans) > 1 else ''}", L.WALL, _slab(w, s0, s1, 0.0, h)))
         for k, s in enumerate(cuts):
             d = f"door_{wi + 1}{'abc'[k] if len(cuts) > 1 else ''}"
             jamb = (DOOR_W - 0.9) / 2
-            door = [slab(s - DOOR_W / 2, s + DOOR_W / 2, DOOR_H, h),
-                    slab(s - DOOR_W / 2, s - DOOR_W / 2 + jamb, 0.0, DOOR_H),
-                    slab(s + DOOR_W / 2 - jamb, s + DOOR_W / 2, 0.0, DOOR_H)]
+            door = [_slab(w, s - DOOR_W / 2, s + DOOR_W / 2, DOOR_H, h),
+                    _slab(w, s - DOOR_W / 2, s - DOOR_W / 2 + jamb, 0.0, DOOR_H),
+                    _slab(w, s + DOOR_W / 2 - jamb, s + DOOR_W / 2, 0.0, DOOR_H)]
             out.append((d, L.DOOR, trimesh.util.concatenate(door)))
     # Convex corners: the outward quadrant between two walls would otherwise be a notch.
     for w, nxt in zip(lay.walls, lay.walls[1:] + lay.walls[:1]):
