@@ -19,7 +19,7 @@ from core.body.skeleton import INDEX
 from core.data.legik import Leg, leg_ik
 from core.data.motion import Motion
 from core.data.transitions import get_up, lie_down, rise, sit_down, squat_down, stand_up
-from core.data.walk import WalkEnds, WalkStyle, walk_motion
+from core.data.walk import WalkEnds, WalkStyle, walk_path
 from core.scene import labels as L
 from core.scene.scene import SceneObject
 
@@ -149,7 +149,7 @@ def segment(start: Anchor, goal: Anchor, plan: PathPlanner, rng: np.random.Gener
     ends = WalkEnds(start_heading=start.heading, end_heading=goal.heading,
                     start_feet=None if out is None else feet_xy(out, -1),
                     end_feet=None if enter is None else feet_xy(enter, 0))
-    walk = walk_motion(path, style, rng, ends=ends)
+    walk = walk_path(path, style, rng, ends=ends)
     motion = walk if out is None else join(out, walk)
     motion = motion if enter is None else join(motion, enter)
     motion.meta = {"generator": "segment", "start": start.as_dict(), "goal": goal.as_dict(),

@@ -187,26 +187,121 @@ def walk_motion(path: np.ndarray, style: WalkStyle | None = None, rng: np.random
 
     # Pelvis: lowered so the leg reaches both prints in double support, leaning into the walk.
     speed = np.gradient(sigma) * fps
-    drop = 0.015 + 0.04 * np.clip(speed / 1.6, 0, 1)
-    z = stand_h - drop
+    z = stand_h - (REST_DROP + 0.04 * np.clip(speed / 1.6, 0, 1))
+    lean = style.lean * np.clip(speed / style.speed, 0, 1)
+    trans, rot = _pose_body(pelvis_xy, z, heading, lean, targets, style, skeleton)
+    actions = np.where(speed < 0.1, "stand", "walk")  # standing still before setting off and after
+    meta = {"generator": "walk", "speed": style.speed, "step": style.step, "length_m": float(length)}
+    return Motion.from_matrices(trans, rot, fps=fps, actions=actions, meta=meta)
+
+
+REST_DROP = 0.015  # m the pelvis of a person standing ready to walk sits below full height
+
+
+def _pose_body(xy: np.ndarray, z: np.ndarray, heading: np.ndarray, lean: np.ndarray, targets: dict,
+               style: WalkStyle, skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
+    """Pelvis, legs solved onto the feet `targets` (side -> (ankle (N,3), foot rotation (N,3,3))), arms."""
+    n = len(xy)
     yaw_sway = 0.06 * _separation(targets, heading)  # pelvis turns with the forward leg
     root = standing_root(torch.as_tensor(heading + yaw_sway)).numpy()
-    lean = style.lean * np.clip(speed / style.speed, 0, 1)
     root = root @ Rotation.from_rotvec(np.outer(lean, [1.0, 0.0, 0.0])).as_matrix()
-    trans = np.column_stack([pelvis_xy, z])
-
+    trans = np.column_stack([xy, z])
     rot = np.tile(np.eye(3), (n, NUM_JOINTS, 1, 1))
     rot[:, 0] = root
     forward = np.stack([np.cos(heading), np.sin(heading), np.zeros(n)], axis=-1)
     for side in ("left", "right"):
-        leg = legs[side]
+        leg = Leg.of(skeleton, side)
         ankle, foot_rot = targets[side]
-        r_hip, r_knee, r_ankle = leg_ik(leg, root, trans, ankle, foot_rot, forward)
-        rot[:, leg.hip], rot[:, leg.knee], rot[:, leg.ankle] = r_hip, r_knee, r_ankle
+        rot[:, leg.hip], rot[:, leg.knee], rot[:, leg.ankle] = leg_ik(leg, root, trans, ankle, foot_rot, forward)
     _upper_body(rot, targets, heading, style, yaw_sway)
-    actions = np.where(speed < 0.1, "stand", "walk")  # standing still before setting off and after
-    meta = {"generator": "walk", "speed": style.speed, "step": style.step, "length_m": float(length)}
-    return Motion.from_matrices(trans, rot, fps=fps, actions=actions, meta=meta)
+    return trans, rot
+
+
+TURN_STEP = np.pi / 3  # the most a person turns with one step on the spot
+SHARP = np.radians(75)  # a path corner this sharp is taken by stopping and turning on the spot
+
+
+def turn_in_place(xy: np.ndarray, heading_from: float, heading_to: float, feet: dict,
+                  style: WalkStyle = WalkStyle(), skeleton: Skeleton | None = None, fps: float = FPS,
+                  step_time: float = 0.45) -> Motion:
+    """Turn on the spot at `xy`: alternate steps re-place the feet around the pelvis, the leading foot
+    being the one on the side of the turn; `feet` are the starting ankle positions (side -> (x, y))."""
+    skeleton = skeleton or anny_body().skeleton()
+    turn = float(_wrap(heading_to - heading_from))
+    k = max(int(np.ceil(abs(turn) / TURN_STEP)), 1)
+    order = ["left", "right"] if turn > 0 else ["right", "left"]
+    sides = [order[i % 2] for i in range(k)] + [order[k % 2]]  # a closing step brings the other foot round
+    off = skeleton.offsets.double().numpy()
+    stand_h = anny_body().standing_pelvis_height()
+    ankle_h = stand_h + off[[1, 4, 7]].sum(0)[1]
+    m = int(round(step_time * fps))
+    n = m * len(sides) + 1
+    t = np.arange(n) / m  # steps done
+    head = heading_from + turn * np.clip(t / k, 0, 1)
+    pos = {sd: np.tile([*feet[sd], ankle_h], (n, 1)) for sd in ("left", "right")}
+    foot_head = {sd: np.full(n, heading_from) for sd in ("left", "right")}
+    for i, sd in enumerate(sides):
+        h_new = heading_from + turn * min((i + 1) / k, 1.0)
+        lateral = 0.5 * style.width * (1 if sd == "left" else -1)
+        goal = np.array([*(xy + lateral * np.array([-np.sin(h_new), np.cos(h_new)])), ankle_h])
+        u = np.clip(t - i, 0, 1)
+        v = np.clip((u - SCUFF) / (1 - 2 * SCUFF), 0, 1)
+        travel = v * v * (3 - 2 * v)
+        start, h0 = pos[sd][m * i].copy(), foot_head[sd][m * i]
+        moving = t >= i
+        pos[sd][moving] = start + (goal - start) * travel[moving, None]
+        pos[sd][moving, 2] += 0.6 * style.lift * np.sin(np.pi * u[moving])
+        foot_head[sd][moving] = h0 + (h_new - h0) * travel[moving]
+    targets = {sd: (pos[sd], _foot_rotation(foot_head[sd], np.zeros(n))) for sd in ("left", "right")}
+    z = np.full(n, stand_h - REST_DROP)
+    trans, rot = _pose_body(np.tile(xy, (n, 1)), z, head, np.zeros(n), targets, style, skeleton)
+    return Motion.from_matrices(trans, rot, fps=fps, actions=np.full(n, "stand"),
+                                meta={"generator": "turn_in_place", "turn_deg": float(np.degrees(turn))})
+
+
+def _corners(path: np.ndarray, window: float = 0.3) -> list[int]:
+    """Indices of path vertices where the heading turns by more than SHARP within `window` metres."""
+    path, s = _arc(path)
+    idx = []
+    for i in range(1, len(path) - 1):
+        a = _at(path, s, np.array([max(s[i] - window, 0.0)]))[0]
+        b = _at(path, s, np.array([min(s[i] + window, s[-1])]))[0]
+        h_in, h_out = np.arctan2(*(path[i] - a)[::-1]), np.arctan2(*(b - path[i])[::-1])
+        if abs(_wrap(h_out - h_in)) > SHARP and (not idx or s[i] - s[idx[-1]] > 2 * window):
+            idx.append(i)
+    return idx
+
+
+def walk_path(path: np.ndarray, style: WalkStyle | None = None, rng: np.random.Generator | None = None,
+              fps: float = FPS, ends: WalkEnds = WalkEnds()) -> Motion:
+    """Walk any polyline: smooth bends are walked through, corners sharper than SHARP are taken by
+    stopping, turning on the spot and walking on."""
+    from core.data.segments import feet_xy, join  # segments composes walks; import here, not at load
+
+    rng = rng or np.random.default_rng(0)
+    style = style or WalkStyle.sample(rng)
+    path, _ = _arc(np.asarray(path, np.float64))
+    cuts = _corners(path)
+    if not cuts:
+        return walk_motion(path, style, rng, fps=fps, ends=ends)
+    legs = [path[: cuts[0] + 1]] + [path[a:b + 1] for a, b in zip(cuts, cuts[1:] + [len(path) - 1])]
+    motion, start = None, ends
+    for j, leg in enumerate(legs):
+        last = j == len(legs) - 1
+        leg_ends = WalkEnds(start.start_heading, ends.end_heading if last else None, start.start_feet,
+                            ends.end_feet if last else None)
+        piece = walk_motion(leg, style, rng, fps=fps, ends=leg_ends)
+        motion = piece if motion is None else join(motion, piece)
+        if last:
+            break
+        h_in = float(np.arctan2(*(leg[-1] - leg[-2])[::-1]))
+        h_out = float(np.arctan2(*(legs[j + 1][1] - legs[j + 1][0])[::-1]))
+        turn = turn_in_place(leg[-1], h_in, h_out, feet_xy(motion, -1), style, fps=fps)
+        motion = join(motion, turn)
+        start = WalkEnds(start_heading=h_out, start_feet=feet_xy(motion, -1))
+    motion.meta = {"generator": "walk", "speed": style.speed, "step": style.step, "turns_on_the_spot": len(cuts),
+                   "length_m": float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())}
+    return motion
 
 
 def _foot_track(steps: _Steps, side: int, sigma: np.ndarray, print_xy: np.ndarray, print_head: np.ndarray,

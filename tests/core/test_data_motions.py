@@ -123,3 +123,18 @@ def test_motion_dataset_segments_in_rooms(tmp_path):
     again, _ = motion_dataset(2, 3)
     with np.load(path.with_suffix(".npz")) as z:
         assert np.array_equal(again["trans"], z["trans"]) and np.array_equal(again["rotations"], z["rotations"])
+
+
+def test_sharp_corners_are_taken_by_turning_on_the_spot():
+    from core.data.walk import walk_path
+
+    path = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.5, 0.5]])  # 90 and 135 degree corners
+    m = walk_path(path, WalkStyle(speed=1.2, step=0.65), np.random.default_rng(0))
+    assert m.meta["turns_on_the_spot"] == 2
+    r = _feet(m)
+    assert r.skate_max < 0.02 and r.lowest_joint > -0.02
+    # The body stops at each corner: the pelvis speed falls to ~0 there.
+    speed = np.linalg.norm(np.diff(m.trans[:, :2], axis=0), axis=1) * m.fps
+    for corner in path[1:3]:
+        near = np.linalg.norm(m.trans[1:, :2] - corner, axis=1) < 0.05
+        assert near.any() and speed[near].min() < 0.05
