@@ -1,7 +1,7 @@
 """A dense signed-distance volume of a scene, sampled by trilinear interpolation in torch.
 
 Scoring thousands of candidate placements touches tens of millions of body points; exact queries
-(core.scene.queries) cost about a microsecond each, a lookup in this volume a few nanoseconds, and
+(core.scene.queries) cost about a microsecond each, a lookup in this volume under 0.1 µs, and
 the lookup is differentiable, which the post-optimisation needs (as POSA precomputes its SDF grids).
 Outside the volume the distance is clamped to its border value, i.e. "far from everything".
 """
@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from core.scene.queries import SceneQueries
 
@@ -36,17 +37,11 @@ class SDFGrid:
 
     def __call__(self, points: torch.Tensor) -> torch.Tensor:
         """(..., 3) world points -> (...) signed distance, differentiable in the points."""
+        shape = points.shape[:-1]
         size = torch.tensor(self.values.shape, dtype=points.dtype)
-        u = ((points - self.origin.to(points)) / self.voxel).clamp(min=torch.zeros(3), max=size - 1)
-        i0 = u.floor().long().clamp(max=(size - 2).long())
-        f = u - i0
-        v = self.values
-        out = 0.0
-        for dx in (0, 1):
-            wx = f[..., 0] if dx else 1 - f[..., 0]
-            for dy in (0, 1):
-                wy = f[..., 1] if dy else 1 - f[..., 1]
-                for dz in (0, 1):
-                    wz = f[..., 2] if dz else 1 - f[..., 2]
-                    out = out + wx * wy * wz * v[i0[..., 0] + dx, i0[..., 1] + dy, i0[..., 2] + dz]
-        return out
+        # grid_sample wants coordinates in [-1, 1] ordered (x, y, z) = (W, H, D) of a (1, 1, D, H, W) input.
+        u = (points.reshape(1, 1, 1, -1, 3) - self.origin.to(points)) / self.voxel
+        norm = 2 * u / (size - 1) - 1
+        vol = self.values.to(points.dtype).permute(2, 1, 0)[None, None]
+        out = F.grid_sample(vol, norm, mode="bilinear", padding_mode="border", align_corners=True)
+        return out.reshape(shape)
