@@ -12,7 +12,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch loads: 2 cor
 
 from core.errors import UserError  # noqa: E402
 
-SHOW_CHOICES = ("scene", "grid", "body", "motion")
+SHOW_CHOICES = ("scene", "grid", "body", "motion", "heatmap")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -25,6 +25,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--scene", default=None, help="built-in scene name or mesh path (default: the default scene)")
     r.add_argument("--show", choices=SHOW_CHOICES, default="scene")
     r.add_argument("--pose", default="tpose", help="with --show body: tpose, stand, sit or lie")
+    r.add_argument("--actions", default="sit", help="with --show heatmap: the action whose validity to draw")
+    r.add_argument("--seed", type=int, default=0, help="seed of the pose drawn for the heatmap")
     r.add_argument("--motion", default=None, help="with --show motion: a motion npz (one clip) or a motions "
                    "dataset npz with --index")
     r.add_argument("--index", type=int, default=0, help="which motion of a dataset file")
@@ -101,9 +103,33 @@ def cmd_render(args: argparse.Namespace) -> None:
         scene = _load(args.scene, args.up, args.units)
         if args.scene and args.scene not in BUILTINS:  # say what was done to the user's own mesh
             print(scene.normalisation.describe(), file=sys.stderr)
-        image = scene_picture(scene, args.show, size, args.view)
+        image = heatmap(scene, args.actions, args.seed, size) if args.show == "heatmap" else \
+            scene_picture(scene, args.show, size, args.view)
     save_png(image, args.out)
     print(args.out)
+
+
+HEATMAP_POSES = 8
+
+
+def heatmap(scene, action: str, seed: int, size: tuple[int, int]):
+    """The validity heatmap of one sampled pose of `action` (placement scoring of stage 1)."""
+    import numpy as np
+
+    from app.render.pictures import heatmap_picture
+    from core.anchors.placement import PlacementScene, PosedBody, nan_best, score_pose
+    from core.data.actions import ACTIONS
+    from core.data.static_poses import sample_poses
+
+    if action not in ACTIONS or "," in action:
+        raise UserError(f"--actions {action!r}: give one of {', '.join(ACTIONS)} for a heatmap.")
+    ps = PlacementScene.build(scene)
+    # One pose fits only seats of its own height; the best over a few drawn poses shows every seat.
+    maps = [score_pose(ps, PosedBody.of(p)).heatmap for p in sample_poses(action, HEATMAP_POSES, np.random.default_rng(seed))]
+    values = nan_best(np.stack(maps))
+    caption = (f"{scene.name}  |  best of {HEATMAP_POSES} '{action}' poses (seed {seed})  |  "
+               f"{np.isfinite(values).sum()} of {values.size} cells valid")
+    return heatmap_picture(scene, values, ps.grid, f"{action} validity", size, caption)
 
 
 def _render_motion(args: argparse.Namespace) -> None:

@@ -75,3 +75,18 @@ def semantic_colors(labels: np.ndarray) -> np.ndarray:
         raise ValueError(f"semantic labels must be mpcat40 ids 0..{len(PALETTE) - 1}, "
                          f"got values in {labels.min()}..{labels.max()}.")
     return PALETTE[labels.astype(np.intp)]
+
+
+# Viridis (matplotlib's default perceptual map) at nine evenly spaced stops; linear in between.
+_VIRIDIS = np.array([
+    [0.267, 0.005, 0.329], [0.283, 0.141, 0.458], [0.254, 0.265, 0.530], [0.207, 0.372, 0.553],
+    [0.164, 0.471, 0.558], [0.128, 0.567, 0.551], [0.135, 0.659, 0.518], [0.267, 0.749, 0.441],
+    [0.478, 0.821, 0.318], [0.741, 0.873, 0.150], [0.993, 0.906, 0.144]], dtype=np.float32)
+
+
+def viridis(t: np.ndarray) -> np.ndarray:
+    """(...) values in [0, 1] -> (..., 3) colours."""
+    x = np.clip(np.asarray(t, np.float32), 0, 1) * (len(_VIRIDIS) - 1)
+    i = np.minimum(x.astype(int), len(_VIRIDIS) - 2)
+    f = (x - i)[..., None]
+    return _VIRIDIS[i] * (1 - f) + _VIRIDIS[i + 1] * f

@@ -10,7 +10,9 @@ from app.render import legend
 from app.render.camera import Camera
 from app.render.gl import create_offscreen_context
 from app.render.offscreen import render
-from app.render.views import BLOCKED_RGBA, WALKABLE_RGBA, body_mesh, mask_overlay, scene_legend, scene_mesh
+from app.render.palette import viridis
+from app.render.views import (BLOCKED_RGBA, WALKABLE_RGBA, body_mesh, heatmap_overlay, mask_overlay, scene_legend,
+                              scene_mesh)
 from app.render.renderables import MeshRenderable
 from core.body.model import BodyModel
 from core.body.poses import BODY_POSES, named_pose
@@ -97,3 +99,24 @@ def body_picture(model: BodyModel, pose_name: str, size: tuple[int, int], view: 
     finally:
         ctx.release()
     return legend.draw_caption(image, f"{model.name}, SMPL-22 '{pose_name}' pose  |  pelvis at z={dz:.3f} m, {what}")
+
+
+def heatmap_picture(scene: Scene, values: np.ndarray, grid: FloorGrid, title: str, size: tuple[int, int],
+                    caption: str = "") -> np.ndarray:
+    """A top view of the scene with a per-cell score floating just above the wall cut, legend and bar.
+
+    Cells with no possible placement are left clear so the furniture under them shows.
+    """
+    w, h = size
+    finite = values[np.isfinite(values)]
+    vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    ctx = create_offscreen_context()
+    try:
+        items = [scene_mesh(ctx, scene),
+                 heatmap_overlay(ctx, grid, values, vmin, vmax, z=CUT_HEIGHT + 0.05, impossible=(0, 0, 0, 0))]
+        image = render(items, Camera.framing(scene.bounds, "top", aspect=w / h), w, h, cut_height=CUT_HEIGHT)
+    finally:
+        ctx.release()
+    image = legend.draw_colorbar(image, viridis(np.linspace(0, 1, 64)), vmin, vmax, title, "score")
+    image = legend.draw_legend(image, scene_legend(scene), "semantic class")
+    return legend.draw_caption(image, caption or f"{scene.name}  |  {np.isfinite(values).sum()} valid cells")

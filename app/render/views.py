@@ -5,7 +5,7 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
-from app.render.palette import class_color, semantic_colors
+from app.render.palette import class_color, semantic_colors, viridis
 from app.render.renderables import GridOverlay, MeshRenderable
 from core.scene import labels as L
 from core.scene.grid import FloorGrid
@@ -39,3 +39,16 @@ def mask_overlay(ctx: moderngl.Context, grid: FloorGrid, mask: np.ndarray, on=WA
 
 def body_mesh(ctx: moderngl.Context, vertices: np.ndarray, faces: np.ndarray, color=BODY_COLOR) -> MeshRenderable:
     return MeshRenderable(ctx, vertices, faces, np.asarray(color, np.float32))
+
+
+IMPOSSIBLE_RGBA = (90, 90, 90, 70)  # heatmap cells where nothing is possible
+
+
+def heatmap_overlay(ctx: moderngl.Context, grid: FloorGrid, values: np.ndarray, vmin: float, vmax: float,
+                    z: float = 0.015, impossible=IMPOSSIBLE_RGBA) -> GridOverlay:
+    """A scalar field over the grid in viridis; NaN cells drawn as `impossible` (translucent grey)."""
+    t = (values - vmin) / max(vmax - vmin, 1e-9)
+    rgb = (viridis(np.nan_to_num(t)) * 255).astype(np.uint8)
+    rgba = np.concatenate([rgb, np.full((*values.shape, 1), 215, np.uint8)], axis=-1)
+    rgba[np.isnan(values)] = impossible
+    return GridOverlay(ctx, grid.origin, grid.cell, rgba, z=z, border_px=0.5)

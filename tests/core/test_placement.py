@@ -1,0 +1,52 @@
+"""Stage-1 placement scoring: the validity heatmap lights up what each action can use, nothing else."""
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from core.anchors.placement import PlacementScene, PosedBody, nan_best, score_pose
+from core.data.static_poses import sample_poses
+from core.scene import labels as L
+from core.scene.builtin import resolve_scene
+
+
+@pytest.fixture(scope="module")
+def bedroom():
+    return PlacementScene.build(resolve_scene("bedroom"))
+
+
+def _best(ps, action, n=4, seed=0):
+    maps = [score_pose(ps, PosedBody.of(p)).heatmap for p in sample_poses(action, n, np.random.default_rng(seed))]
+    return nan_best(np.stack(maps))
+
+
+def test_sit_heatmap_lights_up_seats_and_nothing_else(bedroom):
+    hm = _best(bedroom, "sit")
+    valid = np.isfinite(hm)
+    seats = np.isin(bedroom.heights.label, [L.CHAIR, L.SOFA, L.BED, L.STOOL])
+    near_seat = ndimage.binary_dilation(seats, iterations=3)  # the pelvis may sit on a seat's edge
+    assert valid.sum() > 30 and not (valid & ~near_seat).any()
+    used = []
+    for seat in bedroom.scene.seats():
+        (i0, j0), (i1, j1) = bedroom.grid.cell_of(seat.footprint)
+        used.append(valid[i0:i1 + 1, j0:j1 + 1].any())
+    assert sum(used) >= 2  # more than one kind of seat is usable
+
+
+def test_stand_heatmap_is_free_floor(bedroom):
+    hm = _best(bedroom, "stand", n=2)
+    valid = np.isfinite(hm)
+    assert valid.sum() > 200 and not (valid & ~bedroom.walkable).any()
+
+
+def test_lie_heatmap_is_on_the_bed(bedroom):
+    hm = _best(bedroom, "lie", n=3)
+    valid = np.isfinite(hm)
+    on_bed = ndimage.binary_dilation(bedroom.heights.label == L.BED, iterations=2)
+    assert valid.sum() > 20 and not (valid & ~on_bed).any()
+
+
+def test_scores_are_reproducible(bedroom):
+    p = sample_poses("sit", 1, np.random.default_rng(3))[0]
+    a, b = score_pose(bedroom, PosedBody.of(p)), score_pose(bedroom, PosedBody.of(p))
+    assert np.array_equal(a.score, b.score, equal_nan=True)
