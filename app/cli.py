@@ -125,7 +125,8 @@ def heatmap(scene, action: str, seed: int, size: tuple[int, int]):
         raise UserError(f"--actions {action!r}: give one of {', '.join(ACTIONS)} for a heatmap.")
     ps = PlacementScene.build(scene)
     # One pose fits only seats of its own height; the best over a few drawn poses shows every seat.
-    maps = [score_pose(ps, PosedBody.of(p)).heatmap for p in sample_poses(action, HEATMAP_POSES, np.random.default_rng(seed))]
+    poses = sample_poses(action, HEATMAP_POSES, np.random.default_rng(seed))
+    maps = [score_pose(ps, PosedBody.of(p)).heatmap for p in poses]
     values = nan_best(np.stack(maps))
     caption = (f"{scene.name}  |  best of {HEATMAP_POSES} '{action}' poses (seed {seed})  |  "
                f"{np.isfinite(values).sum()} of {values.size} cells valid")

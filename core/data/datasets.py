@@ -123,8 +123,9 @@ def _anchors(scene, grid, mask, rng: np.random.Generator, n: int):
             out.append(seat_anchor(seats[rng.integers(len(seats))], "sit", rng))
         elif action == "lie" and beds:
             out.append(seat_anchor(beds[rng.integers(len(beds))], "lie", rng))
-        else:
-            out.append(floor_anchor(free[rng.integers(len(free))], "stand" if action in ("sit", "lie") else action, rng))
+        else:  # no seat or bed in this room: stand instead
+            floor_action = "stand" if action in ("sit", "lie") else action
+            out.append(floor_anchor(free[rng.integers(len(free))], floor_action, rng))
     return out
 
 

@@ -90,7 +90,8 @@ def leg_ik(leg: Leg, root: np.ndarray, trans: np.ndarray, ankle: np.ndarray, foo
     g_hip = root @ r_hip
     g_hip_t = np.swapaxes(g_hip, -1, -2)
     shin = _unit(reach - knee)
-    r_knee = align(leg.shin, _FWD, (g_hip_t @ shin[..., None])[..., 0], (g_hip_t @ np.cross(shin, hinge)[..., None])[..., 0])
+    r_knee = align(leg.shin, _FWD, (g_hip_t @ shin[..., None])[..., 0],
+                   (g_hip_t @ np.cross(shin, hinge)[..., None])[..., 0])
     g_knee = g_hip @ r_knee
     r_ankle = np.swapaxes(g_knee, -1, -2) @ foot
     return r_hip, r_knee, r_ankle

@@ -23,6 +23,7 @@ from core.data.walk import WalkEnds, WalkStyle, walk_path
 from core.scene import labels as L
 from core.scene.scene import SceneObject
 
+
 @dataclass(frozen=True)
 class Anchor:
     """Where an action happens: the pelvis position and facing of the settled pose, and its support."""

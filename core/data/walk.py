@@ -73,7 +73,8 @@ def _speed_profile(length: float, style: WalkStyle, fps: float, hold: float = 0.
     def ramp_dist(x):
         x = np.clip(x / ramp, 0, 1)
         return v * ramp * (x ** 3 - x ** 4 / 2)
-    sigma = ramp_dist(u) + v * np.clip(u - ramp, 0, cruise) + (v * ramp / 2 - ramp_dist(ramp - np.clip(u - ramp - cruise, 0, ramp)))
+    braking = ramp - np.clip(u - ramp - cruise, 0, ramp)
+    sigma = ramp_dist(u) + v * np.clip(u - ramp, 0, cruise) + (v * ramp / 2 - ramp_dist(braking))
     return np.clip(sigma, 0, length)
 
 
@@ -161,7 +162,6 @@ def walk_motion(path: np.ndarray, style: WalkStyle | None = None, rng: np.random
     path, s = _arc(np.asarray(path, np.float64))
     length = s[-1]
     sigma = _speed_profile(length, style, fps)
-    n = len(sigma)
     heading = _with_ends(_headings(path, s, sigma, 0.25), sigma, length, ends)
     pelvis_xy = _at(path, s, sigma)
     steps = _plan_steps(length, style.step)
