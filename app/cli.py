@@ -7,6 +7,7 @@ import json
 import os
 import sys
 import traceback
+from pathlib import Path
 
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch loads: 2 cores, no spinning
 
@@ -45,6 +46,12 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--seed", type=int, default=0)
     d.add_argument("--count", type=int, default=None, help="poses, motions, or rooms for paths")
     d.add_argument("--split", choices=("train", "test"), default="train")
+
+    t = sub.add_parser("train", help="train a model of the method on the generated data")
+    t.add_argument("model", choices=("pose",), help="pose: the stage-1 PoseCVAE (more models come with their stages)")
+    t.add_argument("--quick", action="store_true", help="a tiny run in seconds (for tests and smoke checks)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--out", default=None, help="output folder (default: assets/models, the shipped checkpoints)")
 
     b = sub.add_parser("bench", help="time the hot paths against baselines measured in the same run")
     b.add_argument("--json", action="store_true")
@@ -164,6 +171,24 @@ def cmd_data(args: argparse.Namespace) -> None:
     print(card)
 
 
+def cmd_train(args: argparse.Namespace) -> None:
+    from core.anchors.pose_cvae import CHECKPOINT_NAME, DEFAULT_CHECKPOINT, train_pose_cvae
+
+    out = Path(args.out) / CHECKPOINT_NAME if args.out else DEFAULT_CHECKPOINT
+    if out.parent.exists() and not out.parent.is_dir():
+        raise UserError(f"--out {out.parent} exists and is not a folder.")
+    out.parent.mkdir(parents=True, exist_ok=True)
+
+    def progress(p: dict) -> None:
+        if sys.stderr.isatty() and "epoch" in p:
+            print(f"\repoch {p['epoch']}: loss {p.get('loss', float('nan')):.4f}", end="", file=sys.stderr, flush=True)
+
+    result = train_pose_cvae(out, quick=args.quick, seed=args.seed, progress=progress)
+    if sys.stderr.isatty():
+        print(file=sys.stderr)
+    print(f"{out}  ({result.steps} steps in {result.seconds:.0f} s, final loss {result.final['loss']:.4f})")
+
+
 def cmd_bench(args: argparse.Namespace) -> None:
     from app.bench import run_benchmarks
 
@@ -178,7 +203,7 @@ def cmd_bench(args: argparse.Namespace) -> None:
         print(f"{r['name']:<34}{r['ms']:>9.1f}{budget:>9}  {base}")
 
 
-COMMANDS = {"scenes": cmd_scenes, "render": cmd_render, "data": cmd_data, "bench": cmd_bench}
+COMMANDS = {"scenes": cmd_scenes, "render": cmd_render, "data": cmd_data, "train": cmd_train, "bench": cmd_bench}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -143,11 +143,14 @@ def sample_lie(rng: np.random.Generator, bed: float = 0.5, sides: tuple[str, ...
         elif side == "back":  # knees up, feet flat on the mattress
             hip, knee = rng.uniform(40, 70), 0.0
             knee = 2 * hip * rng.uniform(0.9, 1.05)
+        elif side == "front":  # face down: thighs stay on the mattress, lower legs may lift
+            hip, knee = rng.uniform(-5, 5), rng.uniform(20, 90)
         else:  # on a side: drawn up, one more than the other
             hip, knee = rng.uniform(20, 80), rng.uniform(30, 100)
         rot[INDEX[f"{leg_side}_hip"]] = _rv(x=-_d(hip), z=(1 if leg_side == "left" else -1) * _d(rng.uniform(0, 8)))
         rot[INDEX[f"{leg_side}_knee"]] = _rv(x=_d(knee))
-    arms = str(rng.choice(["down", "lap", "behind_head"], p=[0.5, 0.3, 0.2]))
+    # Arms that would reach into the mattress are left out: face down they stay by the sides.
+    arms = "down" if side == "front" else str(rng.choice(["down", "lap", "behind_head"], p=[0.5, 0.3, 0.2]))
     _arms(rot, rng, arms)
     _spine(rot, _d(rng.uniform(-5, 10)), _d(rng.uniform(-10, 10)))
     rot[INDEX["neck"]] = _rv(x=_d(rng.uniform(-20, 5)), y=_d(rng.uniform(-20, 20)))

@@ -142,3 +142,9 @@ def test_render_motion_sheet_of_a_shipped_clip(capsys, tmp_path):
     assert code == 0 and out.exists() and "contact sheet" in stdout
     code, _, err = run(capsys, "render", "--show", "motion", "--out", str(out))
     assert code == 2 and "--motion" in err
+
+
+def test_train_pose_quick_writes_a_checkpoint(capsys, tmp_path):
+    code, out, _ = run(capsys, "train", "pose", "--quick", "--out", str(tmp_path))
+    assert code == 0 and (tmp_path / "pose_cvae.pt").exists() and (tmp_path / "manifest.json").exists()
+    assert "final loss" in out
