@@ -19,6 +19,7 @@ from core.scene.procedural import generate_room
 from core.scene.queries import SceneQueries
 from core.scene.scene import Scene
 from core.scene.solid import union_parts
+from mesh_helpers import quad
 
 TOL = 1e-3  # metres
 SIGN_EPS = 1e-4  # closer than this to the surface the sign of the exact answer is not asserted
@@ -212,17 +213,9 @@ def test_query_shapes_are_preserved(boxes_q):
 
 # ---- an open surface (a scan): sign from the closest triangle's normal ------------------------------
 
-def _quad(corner, u, v, facing) -> trimesh.Trimesh:
-    corner, u, v = (np.asarray(a, float) for a in (corner, u, v))
-    faces = np.array([[0, 1, 2], [0, 2, 3]])
-    if np.dot(np.cross(u, v), facing) < 0:
-        faces = faces[:, ::-1]
-    return trimesh.Trimesh([corner, corner + u, corner + u + v, corner + v], faces, process=False)
-
-
 def test_open_surface_sign_comes_from_the_normal():
-    floor = _quad((0, 0, 0), (4, 0, 0), (0, 3, 0), (0, 0, 1))
-    wall = _quad((0, 3, 0), (4, 0, 0), (0, 0, 2.5), (0, -1, 0))  # faces into the room
+    floor = quad((0, 0, 0), (4, 0, 0), (0, 3, 0), (0, 0, 1))
+    wall = quad((0, 3, 0), (4, 0, 0), (0, 0, 2.5), (0, -1, 0))  # faces into the room
     mesh = trimesh.util.concatenate([floor, wall])
     scene = Scene("open", np.asarray(mesh.vertices, np.float32), np.asarray(mesh.faces, np.int32),
                   np.array([L.FLOOR] * 4 + [L.WALL] * 4, np.uint8))

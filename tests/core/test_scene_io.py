@@ -9,21 +9,13 @@ import pytest
 import trimesh
 
 from core.errors import UserError
+from mesh_helpers import quad
 from core.scene import labels as L
 from core.scene.io import TO_Z_UP, load_scene, save_glb, save_ply
 from core.scene.scene import Door, Scene, SceneObject
 
 
 # ---- small scenes, built in the world frame (Z up, metres) ---------------------------------------
-
-def quad(corner, u, v, facing) -> trimesh.Trimesh:
-    """A rectangle corner + [0, u] x [0, v], wound so its normal points along `facing`."""
-    corner, u, v = (np.asarray(a, float) for a in (corner, u, v))
-    faces = np.array([[0, 1, 2], [0, 2, 3]])
-    if np.dot(np.cross(u, v), facing) < 0:
-        faces = faces[:, ::-1]
-    return trimesh.Trimesh([corner, corner + u, corner + u + v, corner + v], faces, process=False)
-
 
 def box(extents, center) -> trimesh.Trimesh:
     return trimesh.creation.box(extents=extents, transform=trimesh.transformations.translation_matrix(center))
