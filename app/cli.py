@@ -13,7 +13,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch loads: 2 cor
 
 from core.errors import UserError  # noqa: E402
 
-SHOW_CHOICES = ("scene", "grid", "body", "motion", "heatmap")
+SHOW_CHOICES = ("scene", "grid", "body", "motion", "heatmap", "anchors")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -110,8 +110,12 @@ def cmd_render(args: argparse.Namespace) -> None:
         scene = _load(args.scene, args.up, args.units)
         if args.scene and args.scene not in BUILTINS:  # say what was done to the user's own mesh
             print(scene.normalisation.describe(), file=sys.stderr)
-        image = heatmap(scene, args.actions, args.seed, size) if args.show == "heatmap" else \
-            scene_picture(scene, args.show, size, args.view)
+        if args.show == "heatmap":
+            image = heatmap(scene, args.actions, args.seed, size)
+        elif args.show == "anchors":
+            image = anchors(scene, args.actions, args.seed, size)
+        else:
+            image = scene_picture(scene, args.show, size, args.view)
     save_png(image, args.out)
     print(args.out)
 
@@ -138,6 +142,57 @@ def heatmap(scene, action: str, seed: int, size: tuple[int, int]):
     caption = (f"{scene.name}  |  best of {HEATMAP_POSES} '{action}' poses (seed {seed})  |  "
                f"{np.isfinite(values).sum()} of {values.size} cells valid")
     return heatmap_picture(scene, values, ps.grid, f"{action} validity", size, caption)
+
+
+ANCHOR_SAMPLES = 4  # PoseCVAE samples scored per anchor; the best placement among them is kept
+
+
+def anchors(scene, actions: str, seed: int, size: tuple[int, int]):
+    """Stage 1 end to end: PoseCVAE samples, placement scoring, same-action penalty and sampling."""
+    import numpy as np
+    import torch
+
+    from app.render.pictures import anchors_picture
+    from core.anchors.placement import PlacementScene, PosedBody, placed_vertices, score_pose
+    from core.anchors.pose_cvae import load_pose_cvae
+    from core.anchors.sampling import choose
+    from core.body.anny_body import anny_body
+    from core.data.actions import ACTIONS
+
+    names = [a.strip() for a in actions.split(",") if a.strip()]
+    if not names or any(a not in ACTIONS for a in names):
+        raise UserError(f"--actions {actions!r}: give a comma-separated list of {', '.join(ACTIONS)}.")
+    model = load_pose_cvae()
+    gen = torch.Generator().manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    ps = PlacementScene.build(scene)
+    faces = anny_body().forward(load_pose_stub(), topology="display").faces.numpy()
+    chosen, bodies, missing = [], [], []
+    for action in names:
+        with torch.no_grad():
+            rot, height = model.sample([action] * ANCHOR_SAMPLES, gen)
+        best = None
+        for r, h in zip(rot.double().numpy(), height.numpy()):
+            body = PosedBody.from_sample(action, r, float(h))
+            c = choose(score_pose(ps, body), action, rng, chosen)
+            if c is not None and (best is None or c.score > best[0].score):
+                best = (c, body)
+        if best is None:
+            missing.append(action)
+            continue
+        chosen.append(best[0])
+        bodies.append((action, placed_vertices(best[1], best[0].xy, best[0].yaw, best[0].z), faces))
+    caption = f"{scene.name}  |  anchors for {', '.join(names)} (seed {seed})"
+    if missing:
+        caption += f"  |  nowhere to {', '.join(missing)}"
+    return anchors_picture(scene, bodies, size, caption)
+
+
+def load_pose_stub():
+    """A one-frame rest pose, only to read the display mesh's faces."""
+    from core.body.poses import named_pose
+
+    return named_pose("tpose")
 
 
 def _render_motion(args: argparse.Namespace) -> None:

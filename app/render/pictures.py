@@ -120,3 +120,22 @@ def heatmap_picture(scene: Scene, values: np.ndarray, grid: FloorGrid, title: st
     image = legend.draw_colorbar(image, viridis(np.linspace(0, 1, 64)), vmin, vmax, title, "score")
     image = legend.draw_legend(image, scene_legend(scene), "semantic class")
     return legend.draw_caption(image, caption or f"{scene.name}  |  {np.isfinite(values).sum()} valid cells")
+
+
+ACTION_COLORS = {"sit": (0.93, 0.55, 0.35), "lie": (0.45, 0.62, 0.93), "stand": (0.45, 0.8, 0.5),
+                 "walk": (0.85, 0.75, 0.35), "squat": (0.8, 0.5, 0.85)}
+
+
+def anchors_picture(scene: Scene, bodies: list[tuple[str, np.ndarray, np.ndarray]], size: tuple[int, int],
+                    caption: str) -> np.ndarray:
+    """Placed anchor bodies (action, vertices, faces) in the scene, coloured by action."""
+    w, h = size
+    ctx = create_offscreen_context()
+    try:
+        items = [scene_mesh(ctx, scene)] + [body_mesh(ctx, v, f, ACTION_COLORS[a]) for a, v, f in bodies]
+        image = render(items, Camera.framing(scene.bounds, "three_quarter", aspect=w / h), w, h, cut_height=CUT_HEIGHT)
+    finally:
+        ctx.release()
+    actions = sorted({a for a, _, _ in bodies})
+    image = legend.draw_legend(image, [(a, ACTION_COLORS[a]) for a in actions], "anchors")
+    return legend.draw_caption(image, caption)

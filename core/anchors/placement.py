@@ -35,6 +35,7 @@ DEFAULT_BAND = 0.02
 MAX_PENETRATION = 0.05  # m: deeper than this anywhere and the candidate is impossible
 MIN_SUPPORT_SHARE = 0.8  # of the support vertices must be over an allowed class
 SEAT_REACH = 0.2  # m in front of the pelvis that a seat must carry
+NOMINAL_BED = 0.5  # m: the support height given to a sampled lying pose before the height search
 UNDERSIDE = 0.12  # m: a lying body's vertices this close to the mattress form its underside
 MAX_GAP = 0.15  # m: an underside vertex farther than this above the surface below it hangs off
 
@@ -74,6 +75,20 @@ class PosedBody:
     feet: np.ndarray  # indices of vertices on the floor (a sitter's feet), possibly empty
     support_height: float
     underside: np.ndarray  # a lying body's lower half: all of it must be over the bed, none hanging off
+    pose: StaticPose  # what was scored, to pose the display mesh the same way
+
+    @classmethod
+    def from_sample(cls, action: str, rotations: np.ndarray, pelvis_height: float) -> "PosedBody":
+        """A PoseCVAE sample (canonical rotations, pelvis above its support) as a scoreable body.
+
+        The model does not say which seat height a sitting sample was made for: its feet tell, hanging
+        that far below the buttocks. Lying poses get a nominal mattress; the height search re-seats them.
+        """
+        flat = StaticPose(action, rotations, 0.0, pelvis_height=float(pelvis_height))
+        with torch.no_grad():
+            v = anny_body().forward(canonical_pose(flat), topology="scoring").vertices[0].numpy()
+        support = {"sit": float(-v[:, 2].min()), "lie": NOMINAL_BED}.get(action, 0.0)
+        return cls.of(StaticPose(action, rotations, support, pelvis_height=float(pelvis_height)))
 
     @classmethod
     def of(cls, pose: StaticPose) -> "PosedBody":
@@ -86,7 +101,7 @@ class PosedBody:
         support = np.flatnonzero(near)
         feet = np.flatnonzero(v[:, 2] < DEFAULT_BAND) if h > DEFAULT_BAND else np.zeros(0, int)
         under = np.flatnonzero(v[:, 2] < h + UNDERSIDE) if pose.action == "lie" else np.zeros(0, int)
-        return cls(pose.action, v, support, feet, h, under)
+        return cls(pose.action, v, support, feet, h, under, pose)
 
 
 def nan_best(values: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -200,3 +215,12 @@ def _score_chunk(ps, body, others, allowed, xy, yaw, w):
         held = np.isin(ulab, allowed) & (gap < MAX_GAP)
         valid &= held.mean(axis=1) >= MIN_SUPPORT_SHARE
     return np.where(valid, np.exp(-cost), np.nan), np.where(valid, dz, np.nan)
+
+
+def placed_vertices(body: PosedBody, xy: np.ndarray, yaw: float, z: float, topology: str = "display") -> np.ndarray:
+    """(V, 3) world vertices of the body placed at a chosen cell, yaw and height offset."""
+    with torch.no_grad():
+        v = anny_body().forward(canonical_pose(body.pose), topology=topology).vertices[0].numpy()
+    out = _place(v, np.asarray(xy, float)[None], np.array([yaw]))[0]
+    out[:, 2] += z
+    return out

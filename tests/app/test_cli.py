@@ -148,3 +148,13 @@ def test_train_pose_quick_writes_a_checkpoint(capsys, tmp_path):
     code, out, _ = run(capsys, "train", "pose", "--quick", "--out", str(tmp_path))
     assert code == 0 and (tmp_path / "pose_cvae.pt").exists() and (tmp_path / "manifest.json").exists()
     assert "final loss" in out
+
+
+def test_render_anchors_end_to_end(capsys, tmp_path):
+    out = tmp_path / "anchors.png"
+    code, _, err = run(capsys, "render", "--scene", "bedroom", "--show", "anchors", "--actions", "sit,stand",
+                       "--size", "320x240", "--out", str(out))
+    assert code == 0 and out.exists(), err
+    code, _, err = run(capsys, "render", "--scene", "bedroom", "--show", "anchors", "--actions", "sit,fly",
+                       "--out", str(out))
+    assert code == 2 and "fly" in err
