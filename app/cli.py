@@ -166,7 +166,7 @@ def anchors(scene, actions: str, seed: int, size: tuple[int, int]):
     gen = torch.Generator().manual_seed(seed)
     rng = np.random.default_rng(seed)
     ps = PlacementScene.build(scene)
-    faces = anny_body().forward(load_pose_stub(), topology="display").faces.numpy()
+    faces = anny_body().faces("display").numpy()
     chosen, bodies, missing = [], [], []
     for action in names:
         with torch.no_grad():
@@ -186,13 +186,6 @@ def anchors(scene, actions: str, seed: int, size: tuple[int, int]):
     if missing:
         caption += f"  |  nowhere to {', '.join(missing)}"
     return anchors_picture(scene, bodies, size, caption)
-
-
-def load_pose_stub():
-    """A one-frame rest pose, only to read the display mesh's faces."""
-    from core.body.poses import named_pose
-
-    return named_pose("tpose")
 
 
 def _render_motion(args: argparse.Namespace) -> None:

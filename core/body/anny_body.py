@@ -138,6 +138,10 @@ class AnnyBody:
         deltas[:, 0, :3, 3] = pose.trans.to(torch.float32)
         return deltas
 
+    def faces(self, topology: Topology = "display") -> torch.Tensor:
+        """(F, 3) triangles of a topology's mesh."""
+        return _anny_model(TOPOLOGIES[topology]).faces
+
     def forward(self, pose: Pose, phenotype: Phenotype = Phenotype(), topology: Topology = "display") -> BodyOutput:
         model = _anny_model(TOPOLOGIES[topology])
         out = model(self.anny_pose(pose, phenotype), phenotype_kwargs=phenotype.as_dict())
