@@ -65,6 +65,10 @@ class BodyModel(Protocol):
         """SMPL-22 rest offsets of this body shape."""
         ...
 
+    def faces(self, topology: Topology = "display") -> torch.Tensor:
+        """(F, 3) triangles of a topology's mesh."""
+        ...
+
     def forward(self, pose: Pose, phenotype: Phenotype = Phenotype(), topology: Topology = "display") -> BodyOutput:
         """Posed vertices and joints. 'scoring' is a low-resolution mesh on the same rig for collision."""
         ...

@@ -64,6 +64,9 @@ class SMPLXBody:
         offsets[1:] = j[1:] - j[list(PARENTS[1:])]  # SMPL-X's rest frame is SMPL's body frame
         return Skeleton(offsets)
 
+    def faces(self, topology: Topology = "display") -> torch.Tensor:
+        return torch.as_tensor(self._model.faces.astype("int64"))
+
     def forward(self, pose: Pose, phenotype: Phenotype = Phenotype(), topology: Topology = "display") -> BodyOutput:
         aa = matrix_to_axis_angle(pose.rotations.float())
         pelvis = self._rest_joints(torch.zeros(1, self._model.num_betas))[0]
@@ -74,8 +77,7 @@ class SMPLXBody:
                           expression=zeros(self._model.num_expression_coeffs), jaw_pose=zeros(3),
                           leye_pose=zeros(3), reye_pose=zeros(3), left_hand_pose=zeros(45),
                           right_hand_pose=zeros(45))
-        faces = torch.as_tensor(self._model.faces.astype("int64"))
-        return BodyOutput(out.vertices, out.joints[:, :NUM_JOINTS], faces)
+        return BodyOutput(out.vertices, out.joints[:, :NUM_JOINTS], self.faces())
 
     @functools.lru_cache(maxsize=4)
     def standing_pelvis_height(self, phenotype: Phenotype = Phenotype()) -> float:
