@@ -80,9 +80,10 @@ def cmd_scenes(args: argparse.Namespace) -> None:
 
     rows = []
     for name, b in BUILTINS.items():
-        s = _load(name).summary()
+        scene = _load(name)
+        s = scene.summary()
         rows.append({"name": name, "size_m": s["size_m"], "objects": sum(s["objects"].values()),
-                     "seats": len(_load(name).seats()), "doors": s["doors"], "default": name == DEFAULT_SCENE,
+                     "seats": len(scene.seats()), "doors": s["doors"], "default": name == DEFAULT_SCENE,
                      "description": b.description})
     if args.json:
         print(json.dumps({"scenes": rows}))
@@ -124,65 +125,37 @@ HEATMAP_POSES = 8
 
 
 def heatmap(scene, action: str, seed: int, size: tuple[int, int]):
-    """The validity heatmap of one sampled pose of `action` (placement scoring of stage 1)."""
+    """The validity heatmap of stage 1 for `action`: the best over a few drawn poses."""
     import numpy as np
 
     from app.render.pictures import heatmap_picture
-    from core.anchors.placement import PlacementScene, PosedBody, nan_best, score_pose
-    from core.data.actions import ACTIONS
-    from core.data.static_poses import sample_poses
+    from core.anchors.placement import PlacementScene
+    from core.anchors.stage import parse_actions, validity_heatmap
 
-    if action not in ACTIONS or "," in action:
-        raise UserError(f"--actions {action!r}: give one of {', '.join(ACTIONS)} for a heatmap.")
+    if len(parse_actions(action)) != 1:
+        raise UserError(f"--actions {action!r}: a heatmap shows one action.")
     ps = PlacementScene.build(scene)
-    # One pose fits only seats of its own height; the best over a few drawn poses shows every seat.
-    poses = sample_poses(action, HEATMAP_POSES, np.random.default_rng(seed))
-    maps = [score_pose(ps, PosedBody.of(p)).heatmap for p in poses]
-    values = nan_best(np.stack(maps))
+    values = validity_heatmap(ps, action, seed, HEATMAP_POSES)
     caption = (f"{scene.name}  |  best of {HEATMAP_POSES} '{action}' poses (seed {seed})  |  "
                f"{np.isfinite(values).sum()} of {values.size} cells valid")
     return heatmap_picture(scene, values, ps.grid, f"{action} validity", size, caption)
 
 
-ANCHOR_SAMPLES = 4  # PoseCVAE samples scored per anchor; the best placement among them is kept
-
-
 def anchors(scene, actions: str, seed: int, size: tuple[int, int]):
     """Stage 1 end to end: PoseCVAE samples, placement scoring, same-action penalty and sampling."""
-    import numpy as np
-    import torch
-
     from app.render.pictures import anchors_picture
-    from core.anchors.placement import PlacementScene, PosedBody, placed_vertices, score_pose
+    from core.anchors.placement import PlacementScene, placed_vertices
     from core.anchors.pose_cvae import load_pose_cvae
-    from core.anchors.sampling import choose
+    from core.anchors.stage import parse_actions, place_anchors
     from core.body.anny_body import anny_body
-    from core.data.actions import ACTIONS
 
-    names = [a.strip() for a in actions.split(",") if a.strip()]
-    if not names or any(a not in ACTIONS for a in names):
-        raise UserError(f"--actions {actions!r}: give a comma-separated list of {', '.join(ACTIONS)}.")
-    model = load_pose_cvae()
-    gen = torch.Generator().manual_seed(seed)
-    rng = np.random.default_rng(seed)
-    ps = PlacementScene.build(scene)
+    names = parse_actions(actions)
+    placed = place_anchors(PlacementScene.build(scene), names, load_pose_cvae(), seed)
     faces = anny_body().faces("display").numpy()
-    chosen, bodies, missing = [], [], []
-    for action in names:
-        with torch.no_grad():
-            rot, height = model.sample([action] * ANCHOR_SAMPLES, gen)
-        best = None
-        for r, h in zip(rot.double().numpy(), height.numpy()):
-            body = PosedBody.from_sample(action, r, float(h))
-            c = choose(score_pose(ps, body), action, rng, chosen)
-            if c is not None and (best is None or c.score > best[0].score):
-                best = (c, body)
-        if best is None:
-            missing.append(action)
-            continue
-        chosen.append(best[0])
-        bodies.append((action, placed_vertices(best[1], best[0].xy, best[0].yaw, best[0].z), faces))
+    bodies = [(a, placed_vertices(p.body, p.choice.xy, p.choice.yaw, p.choice.z), faces)
+              for a, p in zip(names, placed) if p is not None]
     caption = f"{scene.name}  |  anchors for {', '.join(names)} (seed {seed})"
+    missing = [a for a, p in zip(names, placed) if p is None]
     if missing:
         caption += f"  |  nowhere to {', '.join(missing)}"
     return anchors_picture(scene, bodies, size, caption)

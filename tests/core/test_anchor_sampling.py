@@ -54,3 +54,17 @@ def test_nothing_possible_gives_none(studio_sit):
 
     empty = replace(placements, score=np.full_like(placements.score, np.nan))
     assert choose(empty, "sit", np.random.default_rng(0)) is None
+
+
+def test_stage_one_places_cvae_anchors_reproducibly(studio_sit):
+    from core.anchors.pose_cvae import load_pose_cvae
+    from core.anchors.stage import place_anchors
+
+    ps, _ = studio_sit
+    model = load_pose_cvae()
+    a = place_anchors(ps, ["sit", "stand", "sit"], model, seed=3, samples=2)
+    b = place_anchors(ps, ["sit", "stand", "sit"], model, seed=3, samples=2)
+    assert all(x is not None for x in a)
+    assert [x.choice.cell for x in a] == [x.choice.cell for x in b]
+    assert [x.choice.action for x in a] == ["sit", "stand", "sit"]
+    assert ps.walkable[a[1].choice.cell]  # the stander is on free floor
