@@ -11,8 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import torch
 
-from core.body.skeleton import INDEX, Skeleton
+from core.body.skeleton import INDEX, Skeleton, standing_root
 
 _EPS = 1e-9
 
@@ -95,3 +96,24 @@ def leg_ik(leg: Leg, root: np.ndarray, trans: np.ndarray, ankle: np.ndarray, foo
     g_knee = g_hip @ r_knee
     r_ankle = np.swapaxes(g_knee, -1, -2) @ foot
     return r_hip, r_knee, r_ankle
+
+
+def flat_ankle_height(skeleton: Skeleton, pelvis_height: float) -> float:
+    """Height of an ankle joint when an upright body with its pelvis at `pelvis_height` stands flat."""
+    off = skeleton.offsets.double().numpy()
+    return float(pelvis_height + off[[INDEX["left_hip"], INDEX["left_knee"], INDEX["left_ankle"]]].sum(0)[1])
+
+
+def plant_feet(rot: np.ndarray, trans: np.ndarray, feet: dict, skeleton: Skeleton, ankle_height: float,
+               heading: float = 0.0, lift: np.ndarray | None = None) -> None:
+    """Solve both legs of (N, 22, 3, 3) `rot` in place so the ankles stand flat, facing `heading`, at the
+    world `feet` positions (side -> (x, y)), raised by `lift` (N,) metres where given."""
+    n = len(trans)
+    flat = standing_root(torch.full((n,), heading, dtype=torch.float64)).numpy()
+    fwd = np.tile([np.cos(heading), np.sin(heading), 0.0], (n, 1))
+    for side in ("left", "right"):
+        leg = Leg.of(skeleton, side)
+        target = np.tile([*feet[side], ankle_height], (n, 1))
+        if lift is not None:
+            target[:, 2] += lift
+        rot[:, leg.hip], rot[:, leg.knee], rot[:, leg.ankle] = leg_ik(leg, rot[:, 0], trans, target, flat, fwd)

@@ -19,7 +19,7 @@ from core.body.anny_body import anny_body
 from core.body.model import Pose
 from core.body.skeleton import INDEX, NUM_JOINTS, standing_root
 from core.data.actions import ACTIONS
-from core.data.legik import Leg, leg_ik
+from core.data.legik import flat_ankle_height, plant_feet
 
 SEAT_RANGE = (0.35, 0.65)
 SIT_CUSHION = 0.09  # pelvis joint above the seat surface for a seated Anny (measured on the mesh)
@@ -75,17 +75,8 @@ def _spine(rot: np.ndarray, flex: float, twist: float = 0.0, side: float = 0.0) 
 def _legs_to_floor(rot: np.ndarray, pelvis: np.ndarray, feet_xy: dict, heading: float = 0.0) -> None:
     """Solve both legs so the ankles stand flat on the floor at the given (x, y)."""
     skel = anny_body().skeleton()
-    off = skel.offsets.double().numpy()
-    stand_h = anny_body().standing_pelvis_height()
-    ankle_h = stand_h + off[[1, 4, 7]].sum(0)[1]
-    root = rot[0][None]
-    flat = standing_root(torch.tensor([heading], dtype=torch.float64)).numpy()
-    fwd = np.array([[np.cos(heading), np.sin(heading), 0.0]])
-    for side in ("left", "right"):
-        leg = Leg.of(skel, side)
-        target = np.array([[*feet_xy[side], ankle_h]])
-        r = leg_ik(leg, root, pelvis[None], target, flat, fwd)
-        rot[leg.hip], rot[leg.knee], rot[leg.ankle] = (x[0] for x in r)
+    ankle_h = flat_ankle_height(skel, anny_body().standing_pelvis_height())
+    plant_feet(rot[None], pelvis[None], feet_xy, skel, ankle_h, heading)
 
 
 def _upright(pitch: float = 0.0, yaw: float = 0.0) -> np.ndarray:

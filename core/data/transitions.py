@@ -13,12 +13,11 @@ a seat or bed lies behind, towards -x.
 from __future__ import annotations
 
 import numpy as np
-import torch
 from scipy.spatial.transform import Rotation
 
 from core.body.anny_body import anny_body
-from core.body.skeleton import INDEX, standing_root
-from core.data.legik import Leg, leg_ik
+from core.body.skeleton import INDEX
+from core.data.legik import flat_ankle_height, plant_feet
 from core.data.motion import FPS, Motion
 from core.data.static_poses import (StaticPose, sample_lie, sample_sit, sample_squat, sample_stand, settle)
 
@@ -65,18 +64,7 @@ def _plant(rot: np.ndarray, trans: np.ndarray, feet: dict, lift: np.ndarray | No
     """Re-solve both legs every frame so the ankles stay flat at the world `feet` positions, raised
     by `lift` (N,) metres where given (a foot leaving the floor straight up)."""
     skel = anny_body().skeleton()
-    off = skel.offsets.double().numpy()
-    ankle_h = anny_body().standing_pelvis_height() + off[[1, 4, 7]].sum(0)[1]
-    n = len(trans)
-    flat = np.repeat(standing_root(torch.zeros(1, dtype=torch.float64)).numpy(), n, axis=0)
-    fwd = np.tile([1.0, 0.0, 0.0], (n, 1))
-    for side in ("left", "right"):
-        leg = Leg.of(skel, side)
-        target = np.tile([*feet[side], ankle_h], (n, 1))
-        if lift is not None:
-            target[:, 2] += lift
-        r = leg_ik(leg, rot[:, 0], trans, target, flat, fwd)
-        rot[:, leg.hip], rot[:, leg.knee], rot[:, leg.ankle] = r
+    plant_feet(rot, trans, feet, skel, flat_ankle_height(skel, anny_body().standing_pelvis_height()), lift=lift)
 
 
 LEG_JOINTS = [INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("hip", "knee", "ankle")]

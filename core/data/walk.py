@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation
 
 from core.body.anny_body import anny_body
 from core.body.skeleton import INDEX, NUM_JOINTS, Skeleton, standing_root
-from core.data.legik import Leg, leg_ik
+from core.data.legik import Leg, flat_ankle_height, leg_ik
 from core.data.motion import FPS, Motion
 
 
@@ -167,9 +167,8 @@ def walk_motion(path: np.ndarray, style: WalkStyle | None = None, rng: np.random
     steps = _plan_steps(length, style.step)
 
     legs = {side: Leg.of(skeleton, side) for side in ("left", "right")}
-    off = skeleton.offsets.double().numpy()
     stand_h = anny_body().standing_pelvis_height()
-    ankle_h = stand_h + off[[1, 4, 7]].sum(0)[1]  # ankle height of an upright body (SMPL y is up)
+    ankle_h = flat_ankle_height(skeleton, stand_h)
 
     # Footprints in the world: lateral offset from the path, facing the path there.
     print_xy = _at(path, s, steps.at)
@@ -231,9 +230,8 @@ def turn_in_place(xy: np.ndarray, heading_from: float, heading_to: float, feet: 
     k = max(int(np.ceil(abs(turn) / TURN_STEP)), 1)
     order = ["left", "right"] if turn > 0 else ["right", "left"]
     sides = [order[i % 2] for i in range(k)] + [order[k % 2]]  # a closing step brings the other foot round
-    off = skeleton.offsets.double().numpy()
     stand_h = anny_body().standing_pelvis_height()
-    ankle_h = stand_h + off[[1, 4, 7]].sum(0)[1]
+    ankle_h = flat_ankle_height(skeleton, stand_h)
     m = int(round(step_time * fps))
     n = m * len(sides) + 1
     t = np.arange(n) / m  # steps done
