@@ -94,11 +94,20 @@ def bench_anny(repeat: int) -> BenchResult:
 
 
 BENCHMARKS = (bench_sdf, bench_walkability, bench_anny)
+# Each stage keeps its benchmarks beside the others in a module of its own exposing BENCHMARKS.
+STAGE_MODULES = ()
 
 
-def run_benchmarks(repeat: int = 5) -> dict:
+def all_benchmarks() -> list[Callable[[int], BenchResult]]:
+    import importlib
+
+    return [*BENCHMARKS, *(b for m in STAGE_MODULES for b in importlib.import_module(m).BENCHMARKS)]
+
+
+def run_benchmarks(repeat: int = 5, only: str | None = None) -> dict:
+    """Run every benchmark (or those whose function name contains `only`)."""
     torch.set_num_threads(os.cpu_count() or 1)
-    results = [asdict(b(repeat)) for b in BENCHMARKS]
+    results = [asdict(b(repeat)) for b in all_benchmarks() if only is None or only in b.__name__]
     machine = {"cpus": os.cpu_count(), "torch_threads": torch.get_num_threads(), "python": platform.python_version(),
                "processor": platform.processor() or platform.machine(), "torch": torch.__version__}
     return {"results": results, "machine": machine}

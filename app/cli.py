@@ -48,14 +48,22 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--split", choices=("train", "test"), default="train")
 
     t = sub.add_parser("train", help="train a model of the method on the generated data")
-    t.add_argument("model", choices=("pose",), help="pose: the stage-1 PoseCVAE (more models come with their stages)")
+    t.add_argument("model", choices=tuple(TRAINERS), help="; ".join(f"{k}: {v[2]}" for k, v in TRAINERS.items()))
     t.add_argument("--quick", action="store_true", help="a tiny run in seconds (for tests and smoke checks)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--out", default=None, help="output folder (default: assets/models, the shipped checkpoints)")
 
+    e = sub.add_parser("eval", help="reproduce the paper's tables on unseen (test-seed) procedural rooms")
+    e.add_argument("--table", choices=tuple(TABLES), required=True)
+    e.add_argument("--scenes", type=int, default=None, help="how many test rooms (default: each table's own)")
+    e.add_argument("--samples", type=int, default=None, help="samples per action / start-goal pair")
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--json", action="store_true")
+
     b = sub.add_parser("bench", help="time the hot paths against baselines measured in the same run")
     b.add_argument("--json", action="store_true")
     b.add_argument("--repeat", type=int, default=5)
+    b.add_argument("--only", default=None, help="run only the benchmarks whose name contains this, e.g. heatmap")
     return p
 
 
@@ -192,10 +200,20 @@ def cmd_data(args: argparse.Namespace) -> None:
     print(card)
 
 
-def cmd_train(args: argparse.Namespace) -> None:
-    from core.anchors.pose_cvae import CHECKPOINT_NAME, DEFAULT_CHECKPOINT, train_pose_cvae
+# model name -> (module, its CHECKPOINT_NAME + train function `fn(out, quick=, seed=, progress=)`, what it is)
+TRAINERS = {
+    "pose": ("core.anchors.pose_cvae", "train_pose_cvae", "the stage-1 PoseCVAE"),
+}
 
-    out = Path(args.out) / CHECKPOINT_NAME if args.out else DEFAULT_CHECKPOINT
+
+def cmd_train(args: argparse.Namespace) -> None:
+    import importlib
+
+    from core.models.train import MODELS
+
+    module_name, fn_name, _ = TRAINERS[args.model]
+    module = importlib.import_module(module_name)
+    out = (Path(args.out) if args.out else MODELS) / module.CHECKPOINT_NAME
     if out.parent.exists() and not out.parent.is_dir():
         raise UserError(f"--out {out.parent} exists and is not a folder.")
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -204,16 +222,39 @@ def cmd_train(args: argparse.Namespace) -> None:
         if sys.stderr.isatty() and "epoch" in p:
             print(f"\repoch {p['epoch']}: loss {p.get('loss', float('nan')):.4f}", end="", file=sys.stderr, flush=True)
 
-    result = train_pose_cvae(out, quick=args.quick, seed=args.seed, progress=progress)
+    result = getattr(module, fn_name)(out, quick=args.quick, seed=args.seed, progress=progress)
     if sys.stderr.isatty():
         print(file=sys.stderr)
     print(f"{out}  ({result.steps} steps in {result.seconds:.0f} s, final loss {result.final['loss']:.4f})")
 
 
+# table -> (module, function `fn(scenes=, samples=, seed=, progress=) -> core.metrics.table.Table`)
+TABLES = {
+}
+
+
+def cmd_eval(args: argparse.Namespace) -> None:
+    import importlib
+
+    module_name, fn_name = TABLES[args.table]
+    kw = {k: v for k, v in (("scenes", args.scenes), ("samples", args.samples)) if v is not None}
+    if any(v < 1 for v in kw.values()):
+        raise UserError("--scenes and --samples must be at least 1.")
+
+    def progress(text: str) -> None:
+        if sys.stderr.isatty():
+            print(f"\r{text:<70}", end="", file=sys.stderr, flush=True)
+
+    table = getattr(importlib.import_module(module_name), fn_name)(seed=args.seed, progress=progress, **kw)
+    if sys.stderr.isatty():
+        print(file=sys.stderr)
+    print(json.dumps(table.as_dict()) if args.json else table.markdown())
+
+
 def cmd_bench(args: argparse.Namespace) -> None:
     from app.bench import run_benchmarks
 
-    report = run_benchmarks(repeat=args.repeat)
+    report = run_benchmarks(repeat=args.repeat, only=args.only)
     if args.json:
         print(json.dumps(report))
         return
@@ -224,7 +265,8 @@ def cmd_bench(args: argparse.Namespace) -> None:
         print(f"{r['name']:<34}{r['ms']:>9.1f}{budget:>9}  {base}")
 
 
-COMMANDS = {"scenes": cmd_scenes, "render": cmd_render, "data": cmd_data, "train": cmd_train, "bench": cmd_bench}
+COMMANDS = {"scenes": cmd_scenes, "render": cmd_render, "data": cmd_data, "train": cmd_train, "eval": cmd_eval,
+            "bench": cmd_bench}
 
 
 def main(argv: list[str] | None = None) -> int:
