@@ -27,7 +27,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--show", choices=SHOW_CHOICES, default="scene")
     r.add_argument("--pose", default="tpose", help="with --show body: tpose, stand, sit or lie")
     r.add_argument("--actions", default="sit", help="with --show heatmap: the action whose validity to draw")
-    r.add_argument("--seed", type=int, default=0, help="seed of the pose drawn for the heatmap")
+    r.add_argument("--seed", type=int, default=0, help="seed of the poses drawn for the heatmap / anchors")
+    r.add_argument("--optimise", action="store_true", help="with --show anchors: post-optimise each anchor")
     r.add_argument("--motion", default=None, help="with --show motion: a motion npz (one clip) or a motions "
                    "dataset npz with --index")
     r.add_argument("--index", type=int, default=0, help="which motion of a dataset file")
@@ -122,7 +123,7 @@ def cmd_render(args: argparse.Namespace) -> None:
         if args.show == "heatmap":
             image = heatmap(scene, args.actions, args.seed, size)
         elif args.show == "anchors":
-            image = anchors(scene, args.actions, args.seed, size)
+            image = anchors(scene, args.actions, args.seed, size, args.optimise)
         else:
             image = scene_picture(scene, args.show, size, args.view)
     save_png(image, args.out)
@@ -133,40 +134,47 @@ HEATMAP_POSES = 8
 
 
 def heatmap(scene, action: str, seed: int, size: tuple[int, int]):
-    """The validity heatmap of stage 1 for `action`: the best over a few drawn poses."""
+    """The validity heatmap of stage 1 for `action`: the best over a few PoseCVAE samples."""
     import numpy as np
 
     from app.render.pictures import heatmap_picture
     from core.anchors.placement import PlacementScene
-    from core.anchors.stage import parse_actions, validity_heatmap
+    from core.anchors.pose_cvae import load_pose_cvae
+    from core.anchors.stage import parse_actions, unplaceable, validity_heatmap
 
     if len(parse_actions(action)) != 1:
         raise UserError(f"--actions {action!r}: a heatmap shows one action.")
     ps = PlacementScene.build(scene)
-    values = validity_heatmap(ps, action, seed, HEATMAP_POSES)
+    values = validity_heatmap(ps, action, load_pose_cvae(), seed, HEATMAP_POSES)
+    if not np.isfinite(values).any():
+        raise UserError(unplaceable(ps, action))
     caption = (f"{scene.name}  |  best of {HEATMAP_POSES} '{action}' poses (seed {seed})  |  "
                f"{np.isfinite(values).sum()} of {values.size} cells valid")
     return heatmap_picture(scene, values, ps.grid, f"{action} validity", size, caption)
 
 
-def anchors(scene, actions: str, seed: int, size: tuple[int, int]):
-    """Stage 1 end to end: PoseCVAE samples, placement scoring, same-action penalty and sampling."""
+def anchors(scene, actions: str, seed: int, size: tuple[int, int], optimise: bool = False):
+    """Stage 1 end to end: PoseCVAE samples, placement scoring, same-action penalty and sampling,
+    PlaceRefiner (and the post-optimisation with --optimise); runner-up candidates as ghosts."""
+    import numpy as np
+
     from app.render.pictures import anchors_picture
+    from core.anchors.optimise import OptimiseConfig
     from core.anchors.placement import PlacementScene, placed_vertices
     from core.anchors.pose_cvae import load_pose_cvae
+    from core.anchors.refiner import load_refiner
     from core.anchors.stage import parse_actions, place_anchors
     from core.body.anny_body import anny_body
 
     names = parse_actions(actions)
-    placed = place_anchors(PlacementScene.build(scene), names, load_pose_cvae(), seed)
+    placed = place_anchors(PlacementScene.build(scene), names, load_pose_cvae(), seed, refiner=load_refiner(),
+                           optimise=OptimiseConfig() if optimise else None)
     faces = anny_body().faces("display").numpy()
-    bodies = [(a, placed_vertices(p.body, p.choice.xy, p.choice.yaw, p.choice.z), faces)
-              for a, p in zip(names, placed) if p is not None]
-    caption = f"{scene.name}  |  anchors for {', '.join(names)} (seed {seed})"
-    missing = [a for a, p in zip(names, placed) if p is None]
-    if missing:
-        caption += f"  |  nowhere to {', '.join(missing)}"
-    return anchors_picture(scene, bodies, size, caption)
+    bodies = [(p.choice.action, placed_vertices(p.body, p.choice.xy, p.choice.yaw, p.choice.z), faces) for p in placed]
+    ghosts = [(c.action, placed_vertices(p.body, c.xy, c.yaw, c.z), faces) for p in placed for c in p.candidates
+              if np.linalg.norm(c.xy - p.choice.xy) > 0.25]
+    caption = f"{scene.name}  |  anchors for {', '.join(names)} (seed {seed})  |  ghosts: runner-up candidates"
+    return anchors_picture(scene, bodies, size, caption, ghosts)
 
 
 def _render_motion(args: argparse.Namespace) -> None:
@@ -203,6 +211,7 @@ def cmd_data(args: argparse.Namespace) -> None:
 # model name -> (module, its CHECKPOINT_NAME + train function `fn(out, quick=, seed=, progress=)`, what it is)
 TRAINERS = {
     "pose": ("core.anchors.pose_cvae", "train_pose_cvae", "the stage-1 PoseCVAE"),
+    "refiner": ("core.anchors.refiner_training", "train_refiner", "the stage-1 PlaceRefiner"),
 }
 
 
@@ -230,6 +239,7 @@ def cmd_train(args: argparse.Namespace) -> None:
 
 # table -> (module, function `fn(scenes=, samples=, seed=, progress=) -> core.metrics.table.Table`)
 TABLES = {
+    "1": ("core.anchors.evaluate", "table1"),
 }
 
 

@@ -126,13 +126,18 @@ ACTION_COLORS = {"sit": (0.93, 0.55, 0.35), "lie": (0.45, 0.62, 0.93), "stand": 
                  "walk": (0.85, 0.75, 0.35), "squat": (0.8, 0.5, 0.85)}
 
 
+GHOST_ALPHA = 0.28
+
+
 def anchors_picture(scene: Scene, bodies: list[tuple[str, np.ndarray, np.ndarray]], size: tuple[int, int],
-                    caption: str) -> np.ndarray:
-    """Placed anchor bodies (action, vertices, faces) in the scene, coloured by action."""
+                    caption: str, ghosts: list[tuple[str, np.ndarray, np.ndarray]] = ()) -> np.ndarray:
+    """Placed anchor bodies (action, vertices, faces) in the scene, coloured by action, with the
+    runner-up candidates as translucent ghosts."""
     w, h = size
     ctx = create_offscreen_context()
     try:
-        items = [scene_mesh(ctx, scene)] + [body_mesh(ctx, v, f, ACTION_COLORS[a]) for a, v, f in bodies]
+        items = [scene_mesh(ctx, scene)] + [body_mesh(ctx, v, f, ACTION_COLORS[a]) for a, v, f in bodies] + \
+            [body_mesh(ctx, v, f, (*ACTION_COLORS[a][:3], GHOST_ALPHA)) for a, v, f in ghosts]
         image = render(items, Camera.framing(scene.bounds, "three_quarter", aspect=w / h), w, h, cut_height=CUT_HEIGHT)
     finally:
         ctx.release()

@@ -12,12 +12,13 @@ possible at all.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import torch
 
+from core.anchors.local_scene import ScenePoints
 from core.body.anny_body import anny_body
 from core.data.actions import ACTION_TABLE
 from core.data.static_poses import StaticPose, canonical_pose
@@ -64,6 +65,17 @@ class PlacementScene:
         grid = FloorGrid.for_scene(scene, cell)
         return cls(scene, grid, height_map(q, grid), walkable(q, grid, HumanCylinder()), SDFGrid.build(q, voxel))
 
+    @cached_property
+    def points(self) -> ScenePoints:
+        """Surface samples for the PlaceRefiner's view of the local scene."""
+        return ScenePoints.sample(self.scene)
+
+    @cached_property
+    def surface(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """The height map as flat tensors (height, class) for lookups."""
+        return (torch.from_numpy(self.heights.height.astype(np.float32)).reshape(-1),
+                torch.from_numpy(self.heights.label.astype(np.int64)).reshape(-1))
+
 
 @dataclass(frozen=True)
 class PosedBody:
@@ -76,6 +88,24 @@ class PosedBody:
     support_height: float
     underside: np.ndarray  # a lying body's lower half: all of it must be over the bed, none hanging off
     pose: StaticPose  # what was scored, to pose the display mesh the same way
+
+    @cached_property
+    def spread(self) -> np.ndarray:
+        """The other vertices in farthest-point order: any prefix covers the whole body evenly, so a
+        penetrating limb is found with far fewer vertices than a random subset would need."""
+        return _farthest_order(self.vertices, np.setdiff1d(np.arange(len(self.vertices)),
+                                                           np.concatenate([self.support, self.feet])),
+                               ScoringDetail.exact_vertices)
+
+    def sdf_sets(self, vertices: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(support, others, feet) vertices whose SDF is looked up: `vertices` others and, below the
+        exact detail, a third as many contact vertices, all spread evenly over their sets."""
+        others = np.sort(self.spread[:vertices])
+        if vertices >= ScoringDetail.exact_vertices:
+            return self.support, others, self.feet
+        n = max(vertices // 3, 16)
+        return (np.sort(_farthest_order(self.vertices, self.support, n)), others,
+                np.sort(_farthest_order(self.vertices, self.feet, n)) if len(self.feet) else self.feet)
 
     @classmethod
     def from_sample(cls, action: str, rotations: np.ndarray, pelvis_height: float) -> "PosedBody":
@@ -110,9 +140,8 @@ def nan_best(values: np.ndarray, axis: int = 0) -> np.ndarray:
     return np.where(possible, np.nan_to_num(values, nan=-np.inf).max(axis=axis), np.nan)
 
 
-def _allowed(action: str) -> np.ndarray:
-    names = ACTION_TABLE[action]["support"]
-    return np.array([L.ID[n] for n in names])
+def _allowed(action: str) -> torch.Tensor:
+    return torch.tensor([L.ID[n] for n in ACTION_TABLE[action]["support"]])
 
 
 @dataclass(frozen=True)
@@ -132,95 +161,203 @@ class Placements:
         return np.argmax(np.nan_to_num(self.score, nan=-1.0), axis=-1)
 
 
-def _lookup(ps: PlacementScene, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class ScoringDetail:
+    """How many vertices test penetration: a coarse pass over every candidate draws the heatmap, an
+    exact pass re-scores the best candidates, which are the only ones an anchor is sampled from."""
+
+    coarse_vertices: int = 96
+    exact_vertices: int = 400
+    exact_top: int = 256  # >= SamplingConfig.top_k, so every candidate that can be sampled is exact
+
+
+def _farthest_order(points: np.ndarray, pool: np.ndarray, n: int) -> np.ndarray:
+    """The first `n` indices of `pool` in farthest-point order (deterministic)."""
+    p = points[pool]
+    picked = [int(np.argmax(np.linalg.norm(p - p.mean(0), axis=1)))]
+    dist = np.linalg.norm(p - p[picked[0]], axis=1)
+    for _ in range(min(n, len(pool)) - 1):
+        picked.append(int(np.argmax(dist)))
+        dist = np.minimum(dist, np.linalg.norm(p - p[picked[-1]], axis=1))
+    return pool[picked]
+
+
+def _lookup(ps: PlacementScene, xy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Height and class of the surface under world points (nearest cell), NaN / 0 off the grid."""
-    ij = np.floor((xy[..., ::-1] - ps.grid.origin[::-1]) / ps.grid.cell).astype(int)
-    inside = np.all((ij >= 0) & (ij < np.array(ps.grid.shape)), axis=-1)
-    ij = np.clip(ij, 0, np.array(ps.grid.shape) - 1)
-    h = np.where(inside, ps.heights.height[ij[..., 0], ij[..., 1]], np.nan)
-    lab = np.where(inside, ps.heights.label[ij[..., 0], ij[..., 1]], 0)
-    return h, lab
+    (ox, oy), inv, (rows, cols) = ps.grid.origin, 1.0 / ps.grid.cell, ps.grid.shape
+    j = ((xy[..., 0] - float(ox)) * inv).floor_().long()
+    i = ((xy[..., 1] - float(oy)) * inv).floor_().long()
+    inside = (i >= 0) & (i < rows) & (j >= 0) & (j < cols)
+    flat = i.clamp_(0, rows - 1) * cols + j.clamp_(0, cols - 1)
+    height, label = ps.surface
+    return torch.where(inside, height[flat], torch.nan), torch.where(inside, label[flat], 0)
+
+
+def _world(v: torch.Tensor, xy: torch.Tensor, yaw: torch.Tensor, dz: torch.Tensor | None = None) -> torch.Tensor:
+    """(V, 3) canonical vertices -> (N, V, 3) turned by yaw about z, moved to xy and raised by dz."""
+    c, s = torch.cos(yaw)[:, None], torch.sin(yaw)[:, None]
+    z = v[:, 2].expand(len(xy), -1)
+    return torch.stack((c * v[:, 0] - s * v[:, 1] + xy[:, :1], s * v[:, 0] + c * v[:, 1] + xy[:, 1:],
+                        z if dz is None else z + dz[:, None]), -1)
 
 
 def candidate_cells(ps: PlacementScene, body: PosedBody, reach: float = 0.8) -> np.ndarray:
     """(K, 2) cells worth scoring: walkable ones for floor actions, those near allowed surfaces otherwise."""
-    allowed = _allowed(body.action)
     if body.support_height <= DEFAULT_BAND:
         return np.argwhere(ps.walkable)
-    near = np.isin(ps.heights.label, allowed)
     from scipy import ndimage
 
-    grown = ndimage.binary_dilation(near, iterations=max(int(reach / ps.grid.cell), 1))
-    return np.argwhere(grown)
+    near = np.isin(ps.heights.label, _allowed(body.action).numpy())
+    return np.argwhere(ndimage.binary_dilation(near, iterations=max(int(reach / ps.grid.cell), 1)))
+
+
+@dataclass(frozen=True)
+class _Anywhere:
+    """Candidate placements at any positions (N, 2) and yaws (N,)."""
+
+    ps: PlacementScene
+    v: torch.Tensor  # (V, 3) canonical vertices
+    xy: torch.Tensor
+    yaw: torch.Tensor
+
+    def __len__(self) -> int:
+        return len(self.xy)
+
+    def world(self, idx: np.ndarray, dz: torch.Tensor | None = None) -> torch.Tensor:
+        return _world(self.v[idx], self.xy, self.yaw, dz)
+
+    def surface(self, idx: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        return _lookup(self.ps, self.world(idx)[..., :2])
+
+    def take(self, keep: torch.Tensor) -> "_Anywhere":
+        return _Anywhere(self.ps, self.v, self.xy[keep], self.yaw[keep])
+
+
+@dataclass(frozen=True)
+class _OnGrid:
+    """Candidates at cell centres and the YAWS grid yaws. A vertex's offset from its cell centre is the
+    same for every cell, so the cell it lands on is the candidate's cell plus an integer shift that
+    is computed once per yaw: the support tests become integer lookups."""
+
+    ps: PlacementScene
+    rotated: torch.Tensor  # (YAWS, V, 3) canonical vertices turned by each grid yaw
+    shift: torch.Tensor  # (YAWS, V, 2) long (di, dj) from the candidate's cell to each vertex's cell
+    ij: torch.Tensor  # (N, 2) long cells
+    k: torch.Tensor  # (N,) long yaw indices
+    xy: torch.Tensor  # (N, 2) cell centres
+
+    @classmethod
+    def build(cls, ps: PlacementScene, v: torch.Tensor, cand: np.ndarray) -> "_OnGrid":
+        yaws = torch.arange(YAWS) * (2 * np.pi / YAWS)
+        rotated = _world(v, torch.zeros(YAWS, 2), yaws)
+        shift = torch.floor(0.5 + rotated[..., [1, 0]] / ps.grid.cell).long()  # i follows y, j follows x
+        return cls(ps, rotated, shift, torch.from_numpy(cand[:, :2]).long(), torch.from_numpy(cand[:, 2]).long(),
+                   torch.from_numpy(ps.grid.center_of(cand[:, :2]).astype(np.float32)))
+
+    def __len__(self) -> int:
+        return len(self.k)
+
+    def world(self, idx: np.ndarray, dz: torch.Tensor | None = None) -> torch.Tensor:
+        offset = torch.cat([self.xy, torch.zeros(len(self), 1) if dz is None else dz[:, None]], -1)
+        return self.rotated[:, idx][self.k] + offset[:, None]
+
+    def surface(self, idx: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        cell = self.shift[:, idx][self.k] + self.ij[:, None]
+        rows, cols = self.ps.grid.shape
+        i, j = cell[..., 0], cell[..., 1]
+        inside = (i >= 0) & (i < rows) & (j >= 0) & (j < cols)
+        flat = i.clamp(0, rows - 1) * cols + j.clamp(0, cols - 1)
+        height, label = self.ps.surface
+        return torch.where(inside, height[flat], torch.nan), torch.where(inside, label[flat], 0)
+
+    def take(self, keep: torch.Tensor) -> "_OnGrid":
+        return _OnGrid(self.ps, self.rotated, self.shift, self.ij[keep], self.k[keep], self.xy[keep])
 
 
 def score_pose(ps: PlacementScene, body: PosedBody, weights: ScoringWeights = ScoringWeights(),
-               max_vertices: int = 400, chunk: int = 4096) -> Placements:
-    """Score one pose at every candidate cell and YAWS yaws."""
-    rng = np.random.default_rng(0)  # a fixed vertex subset keeps scores reproducible
-    others = np.setdiff1d(np.arange(len(body.vertices)), np.concatenate([body.support, body.feet]))
-    others = np.sort(rng.choice(others, size=min(max_vertices, len(others)), replace=False))
+               detail: ScoringDetail = ScoringDetail()) -> Placements:
+    """Score one pose at every candidate cell and YAWS yaws (coarse), the best `exact_top` exactly."""
     cells = candidate_cells(ps, body)
-    yaws = 2 * np.pi * np.arange(YAWS) / YAWS
+    cand = np.concatenate([np.repeat(cells, YAWS, axis=0), np.tile(np.arange(YAWS), len(cells))[:, None]], axis=1)
+    grid = _OnGrid.build(ps, torch.from_numpy(body.vertices.astype(np.float32)), cand)
+    s, z = _score_all(body, grid, weights, detail.coarse_vertices)
+    top = np.argsort(-np.nan_to_num(s, nan=-1.0), kind="stable")[:detail.exact_top]
+    top = top[np.isfinite(s[top])]
+    s[top], z[top] = _score_all(body, grid.take(torch.from_numpy(top)), weights, detail.exact_vertices)
     score = np.full((*ps.grid.shape, YAWS), np.nan, np.float32)
     z_off = np.full((*ps.grid.shape, YAWS), np.nan, np.float32)
-    allowed = _allowed(body.action)
-    cand = np.array([(i, j, k) for i, j in cells for k in range(YAWS)]) if len(cells) else np.zeros((0, 3), int)
-    for start in range(0, len(cand), chunk):
-        c = cand[start:start + chunk]
-        s, z = _score_chunk(ps, body, others, allowed, ps.grid.center_of(c[:, :2]), yaws[c[:, 2]], weights)
-        score[c[:, 0], c[:, 1], c[:, 2]] = s
-        z_off[c[:, 0], c[:, 1], c[:, 2]] = z
+    score[cand[:, 0], cand[:, 1], cand[:, 2]] = s
+    z_off[cand[:, 0], cand[:, 1], cand[:, 2]] = z
     return Placements(score, z_off, ps.grid)
 
 
-def _place(vertices: np.ndarray, xy: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    """(V,3) canonical vertices -> (N, V, 3) turned by yaw about z and moved to xy (no height yet)."""
-    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
-    x, y, z = vertices[:, 0], vertices[:, 1], vertices[:, 2]
-    return np.stack([c * x - s * y + xy[:, :1], s * x + c * y + xy[:, 1:], np.broadcast_to(z, (len(xy), len(z)))], -1)
+def score_at(ps: PlacementScene, body: PosedBody, xy: torch.Tensor, yaw: torch.Tensor,
+             weights: ScoringWeights = ScoringWeights(), vertices: int = ScoringDetail.exact_vertices
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """Score and resting height offset of the body at any (N, 2) positions and (N,) yaws (NaN: impossible)."""
+    v = torch.from_numpy(body.vertices.astype(np.float32))
+    return _score_all(body, _Anywhere(ps, v, xy.float(), yaw.float()), weights, vertices)
 
 
-def _score_chunk(ps, body, others, allowed, xy, yaw, w):
-    sup = _place(body.vertices[body.support], xy, yaw)  # (N, S, 3)
-    h, lab = _lookup(ps, sup[..., :2])
-    on_class = np.isin(lab, allowed)
-    share = on_class.mean(axis=1)
-    with warnings.catch_warnings():  # candidates with no allowed surface under them give all-NaN rows
-        warnings.simplefilter("ignore", RuntimeWarning)
-        support_h = np.nanmedian(np.where(on_class, h, np.nan), axis=1)  # the height search
-        spread = np.nanstd(np.where(on_class, h, np.nan), axis=1)
-    dz = np.nan_to_num(support_h - body.support_height, nan=0.0)
-    pts = np.concatenate([sup, _place(body.vertices[others], xy, yaw)], axis=1)
-    feet = _place(body.vertices[body.feet], xy, yaw) if len(body.feet) else None
-    if feet is not None:
-        pts = np.concatenate([pts, feet], axis=1)
-    pts[..., 2] += dz[:, None]
+def _score_all(body: PosedBody, cand, weights: ScoringWeights, vertices: int, chunk: int = 8192):
+    """Scores and resting offsets of all candidates, in chunks that bound the memory."""
+    sets = body.sdf_sets(vertices)
+    score, dz = np.full(len(cand), np.nan, np.float32), np.full(len(cand), np.nan, np.float32)
     with torch.no_grad():
-        d = ps.sdf(torch.from_numpy(pts.astype(np.float32))).numpy()
-    n_sup = sup.shape[1]
-    contact = np.abs(d[:, :n_sup]).mean(axis=1)
-    pen = np.maximum(-d, 0.0)
-    cost = w.contact * contact + w.penetration * pen.mean(axis=1) + w.off_class * (1 - share) + \
-        w.height_spread * np.nan_to_num(spread, nan=1.0)
-    valid = (share >= MIN_SUPPORT_SHARE) & (pen.max(axis=1) < MAX_PENETRATION) & np.isfinite(support_h)
-    if feet is not None:
-        fh, flab = _lookup(ps, feet[..., :2])
-        valid &= (np.isin(flab, [L.FLOOR]).mean(axis=1) > 0.5)
-        cost = cost + w.contact * np.abs(d[:, -feet.shape[1]:]).mean(axis=1)
-    if len(body.underside):
-        under = _place(body.vertices[body.underside], xy, yaw)
-        uh, ulab = _lookup(ps, under[..., :2])
-        gap = under[..., 2] + dz[:, None] - uh
-        held = np.isin(ulab, allowed) & (gap < MAX_GAP)
-        valid &= held.mean(axis=1) >= MIN_SUPPORT_SHARE
-    return np.where(valid, np.exp(-cost), np.nan), np.where(valid, dz, np.nan)
+        for a in range(0, len(cand), chunk):
+            sl = torch.arange(a, min(a + chunk, len(cand)))
+            s, z = _score(body, cand.take(sl), sets, weights)
+            score[a:a + len(sl)], dz[a:a + len(sl)] = s.numpy(), z.numpy()
+    return score, dz
+
+
+def _support(body: PosedBody, cand):
+    """Height search and support tests, on height-map lookups only: (valid, dz, unevenness, share
+    over an allowed class). Only candidates that pass pay for the SDF lookups."""
+    allowed = _allowed(body.action)
+    h, lab = cand.surface(body.support)
+    on = torch.isin(lab, allowed)
+    share = on.float().mean(1)
+    held = torch.where(on, h, torch.nan)
+    support_h = torch.nanmedian(held, dim=1).values  # the height search: rest on the surface under the support
+    n = on.sum(1).clamp(min=1)
+    mean = torch.nan_to_num(held).sum(1) / n
+    spread = torch.sqrt((torch.nan_to_num(held - mean[:, None]) ** 2).sum(1) / n)
+    valid = (share >= MIN_SUPPORT_SHARE) & torch.isfinite(support_h)
+    dz = torch.nan_to_num(support_h - body.support_height, nan=0.0)
+    if len(body.feet):  # a sitter's feet must find the floor
+        valid &= (cand.surface(body.feet)[1] == L.FLOOR).float().mean(1) > 0.5
+    if len(body.underside):  # a lying body's whole underside must be on the bed, none hanging off
+        uh, ulab = cand.surface(body.underside)
+        gap = torch.from_numpy(body.vertices[body.underside, 2].astype(np.float32)) + dz[:, None] - uh
+        valid &= (torch.isin(ulab, allowed) & (gap < MAX_GAP)).float().mean(1) >= MIN_SUPPORT_SHARE
+    return valid, dz, spread, share
+
+
+def _score(body: PosedBody, cand, sets, w: ScoringWeights):
+    valid, dz, spread, share = _support(body, cand)
+    score, rest = torch.full((len(cand),), torch.nan), torch.full((len(cand),), torch.nan)
+    keep = torch.nonzero(valid).squeeze(1)
+    if not len(keep):
+        return score, rest
+    support, others, feet = sets
+    dz = dz[keep]
+    d = cand.ps.sdf(cand.take(keep).world(np.concatenate([support, others, feet]), dz))
+    n_sup = len(support)
+    pen = torch.relu(-d)
+    cost = w.contact * d[:, :n_sup].abs().mean(1) + w.penetration * pen.mean(1) + \
+        w.off_class * (1 - share[keep]) + w.height_spread * spread[keep]
+    if len(feet):
+        cost = cost + w.contact * d[:, -len(feet):].abs().mean(1)
+    ok = pen.max(1).values < MAX_PENETRATION
+    score[keep] = torch.where(ok, torch.exp(-cost), torch.nan)
+    rest[keep] = torch.where(ok, dz, torch.nan)
+    return score, rest
 
 
 def placed_vertices(body: PosedBody, xy: np.ndarray, yaw: float, z: float, topology: str = "display") -> np.ndarray:
     """(V, 3) world vertices of the body placed at a chosen cell, yaw and height offset."""
     with torch.no_grad():
-        v = anny_body().forward(canonical_pose(body.pose), topology=topology).vertices[0].numpy()
-    out = _place(v, np.asarray(xy, float)[None], np.array([yaw]))[0]
-    out[:, 2] += z
-    return out
+        v = anny_body().forward(canonical_pose(body.pose), topology=topology).vertices[0].float()
+        xy_t = torch.tensor(np.asarray(xy, np.float32)[None])
+        return _world(v, xy_t, torch.tensor([yaw], dtype=torch.float32), torch.tensor([z], dtype=torch.float32))[0].numpy()

@@ -52,6 +52,28 @@ def penalised(placements: Placements, earlier: list[Choice], action: str, config
     return score
 
 
+def _choice(placements: Placements, action: str, flat_index: int, score: np.ndarray) -> Choice:
+    i, j, k = np.unravel_index(flat_index, score.shape)
+    return Choice(action, (int(i), int(j)), int(k), placements.grid.center_of(np.array([i, j])),
+                  float(2 * np.pi * k / YAWS), float(placements.z[i, j, k]), float(score[i, j, k]))
+
+
+def top_candidates(placements: Placements, action: str, earlier: list[Choice] = (),
+                   config: SamplingConfig = SamplingConfig(), count: int = 5, apart: float = 0.3) -> list[Choice]:
+    """The `count` best penalised candidates at least `apart` metres from each other (the ghosts a
+    viewer shows beside the chosen anchor)."""
+    score = penalised(placements, list(earlier), action, config)
+    flat = np.nan_to_num(score, nan=-np.inf).ravel()
+    out: list[Choice] = []
+    for idx in np.argsort(-flat, kind="stable"):
+        if not np.isfinite(flat[idx]) or len(out) == count:
+            break
+        c = _choice(placements, action, int(idx), score)
+        if all(np.linalg.norm(c.xy - o.xy) >= apart for o in out):
+            out.append(c)
+    return out
+
+
 def choose(placements: Placements, action: str, rng: np.random.Generator, earlier: list[Choice] = (),
            config: SamplingConfig = SamplingConfig()) -> Choice | None:
     """The next anchor for `action` (None when nothing is possible)."""
@@ -67,6 +89,4 @@ def choose(placements: Placements, action: str, rng: np.random.Generator, earlie
         pick = int(rng.choice(top, p=p / p.sum()))
     else:
         pick = int(finite[np.argmax(flat[finite])])
-    i, j, k = np.unravel_index(pick, score.shape)
-    return Choice(action, (int(i), int(j)), int(k), placements.grid.center_of(np.array([i, j])),
-                  float(2 * np.pi * k / YAWS), float(placements.z[i, j, k]), float(score[i, j, k]))
+    return _choice(placements, action, pick, score)

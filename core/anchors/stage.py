@@ -5,25 +5,31 @@ The CLI and (later) core.pipeline drive these; they hold no drawing code.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
 
+from core.anchors.optimise import OptimiseConfig, optimise_rigid
 from core.anchors.placement import PlacementScene, PosedBody, nan_best, score_pose
 from core.anchors.pose_cvae import PoseCVAE
-from core.anchors.sampling import Choice, SamplingConfig, choose
-from core.data.actions import ACTIONS
-from core.data.static_poses import sample_poses
+from core.anchors.refiner import PlaceRefiner, refine
+from core.anchors.sampling import Choice, SamplingConfig, choose, top_candidates
+from core.data.actions import ACTION_TABLE, ACTIONS
 from core.errors import UserError
+from core.scene import labels as L
 
 SAMPLES_PER_ANCHOR = 4  # PoseCVAE samples scored per anchor; the best placement among them is kept
+
+
+GHOSTS = 5  # runner-up candidates kept with each anchor, for drawing
 
 
 @dataclass(frozen=True)
 class PlacedAnchor:
     choice: Choice
     body: PosedBody
+    candidates: tuple[Choice, ...] = ()  # the best other candidates at the time it was chosen
 
 
 def parse_actions(text: str) -> list[str]:
@@ -33,31 +39,59 @@ def parse_actions(text: str) -> list[str]:
     return names
 
 
+def unplaceable(ps: PlacementScene, action: str) -> str:
+    """The sentence saying why `action` found no anchor in this scene."""
+    support = ACTION_TABLE[action]["support"]
+    present = set(np.unique(ps.heights.label).tolist())
+    if not any(L.ID[c] in present for c in support):
+        return f"cannot place '{action}': the scene has no {' or '.join(support)} to {action} on."
+    return (f"cannot place '{action}': every spot on its {' / '.join(support)} was tried and each pose "
+            "collides with the scene or hangs off its support there.")
+
+
+def polish(ps: PlacementScene, body: PosedBody, choice: Choice, config: OptimiseConfig = OptimiseConfig()) -> Choice:
+    """The rigid post-optimisation of one chosen anchor."""
+    o = optimise_rigid(ps, body, choice.xy[None], np.array([choice.yaw]), np.array([choice.z]), config)
+    return replace(choice, xy=o.xy[0].astype(float), yaw=float(o.yaw[0]), z=float(o.z[0]))
+
+
 def place_anchors(ps: PlacementScene, actions: list[str], model: PoseCVAE, seed: int,
-                  samples: int = SAMPLES_PER_ANCHOR, config: SamplingConfig = SamplingConfig()
-                  ) -> list[PlacedAnchor | None]:
-    """One anchor per action, in order (None where the scene offers nowhere to do it)."""
+                  samples: int = SAMPLES_PER_ANCHOR, config: SamplingConfig = SamplingConfig(),
+                  refiner: PlaceRefiner | None = None, optimise: OptimiseConfig | None = None,
+                  ghosts: int = GHOSTS) -> list[PlacedAnchor]:
+    """One anchor per action, in order: PoseCVAE samples scored, penalised and sampled, then moved by
+    the PlaceRefiner and polished, each when given. An action with nowhere to go is a UserError."""
     gen = torch.Generator().manual_seed(seed)
+    refine_gen = torch.Generator().manual_seed(seed + 1)  # refining or not leaves the other draws alone
     rng = np.random.default_rng(seed)
     chosen: list[Choice] = []
-    out: list[PlacedAnchor | None] = []
+    out: list[PlacedAnchor] = []
     for action in actions:
         with torch.no_grad():
             rot, height = model.sample([action] * samples, gen)
         best = None
         for r, h in zip(rot.double().numpy(), height.numpy()):
             body = PosedBody.from_sample(action, r, float(h))
-            c = choose(score_pose(ps, body), action, rng, chosen, config)
-            if c is not None and (best is None or c.score > best.choice.score):
-                best = PlacedAnchor(c, body)
-        if best is not None:
-            chosen.append(best.choice)
-        out.append(best)
+            placements = score_pose(ps, body)
+            c = choose(placements, action, rng, chosen, config)
+            if c is not None and (best is None or c.score > best[0].score):
+                best = (c, body, placements)
+        if best is None:
+            raise UserError(unplaceable(ps, action))
+        choice, body, placements = best
+        if refiner is not None:
+            choice = refine(ps, body, choice, refiner, refine_gen)
+        if optimise is not None:
+            choice = polish(ps, body, choice, optimise)
+        out.append(PlacedAnchor(choice, body, tuple(top_candidates(placements, action, chosen, config, ghosts))))
+        chosen.append(choice)
     return out
 
 
-def validity_heatmap(ps: PlacementScene, action: str, seed: int, poses: int = 8) -> np.ndarray:
-    """Best score per cell over `poses` drawn poses of `action`: one pose fits only seats of its own
-    height, the best of several shows every usable seat."""
-    drawn = sample_poses(action, poses, np.random.default_rng(seed))
-    return nan_best(np.stack([score_pose(ps, PosedBody.of(p)).heatmap for p in drawn]))
+def validity_heatmap(ps: PlacementScene, action: str, model: PoseCVAE, seed: int, poses: int = 8) -> np.ndarray:
+    """Best score per cell over `poses` PoseCVAE samples of `action`: one pose fits only seats of its
+    own height, the best of several shows every usable seat."""
+    with torch.no_grad():
+        rot, height = model.sample([action] * poses, torch.Generator().manual_seed(seed))
+    bodies = [PosedBody.from_sample(action, r, float(h)) for r, h in zip(rot.double().numpy(), height.numpy())]
+    return nan_best(np.stack([score_pose(ps, b).heatmap for b in bodies]))

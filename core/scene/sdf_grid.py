@@ -9,6 +9,7 @@ Outside the volume the distance is clamped to its border value, i.e. "far from e
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import torch
@@ -35,13 +36,22 @@ class SDFGrid:
         values = q.signed_distance(pts).astype(np.float32)
         return cls(torch.tensor(lo, dtype=torch.float32), float(voxel), torch.from_numpy(values))
 
+    @cached_property
+    def _volume(self) -> torch.Tensor:
+        # grid_sample wants a contiguous (1, 1, D, H, W) input; a permuted view would be copied per call.
+        return self.values.permute(2, 1, 0).contiguous()[None, None]
+
+    @cached_property
+    def _scale(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Affine map from world points to grid_sample's [-1, 1] coordinates: norm = p * a + b."""
+        size = torch.tensor(self.values.shape, dtype=torch.float32)
+        a = 2 / (self.voxel * (size - 1))
+        return a, -1 - self.origin * a
+
     def __call__(self, points: torch.Tensor) -> torch.Tensor:
         """(..., 3) world points -> (...) signed distance, differentiable in the points."""
-        shape = points.shape[:-1]
-        size = torch.tensor(self.values.shape, dtype=points.dtype)
-        # grid_sample wants coordinates in [-1, 1] ordered (x, y, z) = (W, H, D) of a (1, 1, D, H, W) input.
-        u = (points.reshape(1, 1, 1, -1, 3) - self.origin.to(points)) / self.voxel
-        norm = 2 * u / (size - 1) - 1
-        vol = self.values.to(points.dtype).permute(2, 1, 0)[None, None]
-        out = F.grid_sample(vol, norm, mode="bilinear", padding_mode="border", align_corners=True)
-        return out.reshape(shape)
+        a, b = self._scale
+        norm = points.reshape(1, 1, 1, -1, 3) * a.to(points) + b.to(points)  # (x, y, z) = (W, H, D)
+        out = F.grid_sample(self._volume.to(points.dtype), norm, mode="bilinear", padding_mode="border",
+                            align_corners=True)
+        return out.reshape(points.shape[:-1])
