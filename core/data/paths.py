@@ -396,7 +396,7 @@ class RouteConfig:
 
 
 @dataclass
-class _Context:
+class RouteContext:
     """Everything about one (mask, grid) that every candidate shares."""
 
     grid: FloorGrid
@@ -411,7 +411,7 @@ class _Context:
 
     @classmethod
     def build(cls, walk_mask, grid: FloorGrid, config: RouteConfig | None = None, queries=None,
-              body: HumanCylinder | None = None) -> "_Context":
+              body: HumanCylinder | None = None) -> "RouteContext":
         mask = np.asarray(walk_mask, bool)
         if mask.shape != tuple(grid.shape):
             raise ValueError(f"walkable mask {mask.shape} does not match the grid {tuple(grid.shape)}")
@@ -420,7 +420,7 @@ class _Context:
                    config or RouteConfig(), queries, floorless, body or HumanCylinder())
 
 
-def _line_of_sight(ctx: _Context, p: np.ndarray, targets: np.ndarray, floors: np.ndarray) -> np.ndarray:
+def _line_of_sight(ctx: RouteContext, p: np.ndarray, targets: np.ndarray, floors: np.ndarray) -> np.ndarray:
     """(T,) bool: the segment p -> targets[t], sampled every 1/8 cell, stays on walkable cells
     with an interpolated margin >= floors[t]."""
     step = ctx.grid.cell / 8
@@ -444,7 +444,7 @@ def _deviation(pts: np.ndarray, i: int) -> np.ndarray:
     return np.where(before, d, 0.0).max(axis=1)
 
 
-def string_pull(ctx: _Context, cells: np.ndarray, clear_cap: float = 0.0, tolerance: float = 0.0,
+def string_pull(ctx: RouteContext, cells: np.ndarray, clear_cap: float = 0.0, tolerance: float = 0.0,
                 max_deviation: float = np.inf) -> np.ndarray:
     """Corner points of a raw cell path after greedy line-of-sight shortcuts.
 
@@ -458,7 +458,7 @@ def string_pull(ctx: _Context, cells: np.ndarray, clear_cap: float = 0.0, tolera
     return _pull(ctx, pts, ctx.clear[cells[:, 0], cells[:, 1]], clear_cap, tolerance, max_deviation)
 
 
-def taut_polyline(ctx: _Context, points: np.ndarray, passes: int = 3) -> np.ndarray:
+def taut_polyline(ctx: RouteContext, points: np.ndarray, passes: int = 3) -> np.ndarray:
     """The shortest polyline on walkable cells on the same side of everything as `points`
     (approximately: greedy pulls repeated on the resampled result until they stop shortening)."""
     pts = np.asarray(points, np.float64)
@@ -472,7 +472,7 @@ def taut_polyline(ctx: _Context, points: np.ndarray, passes: int = 3) -> np.ndar
     return pts
 
 
-def _pull(ctx: _Context, pts: np.ndarray, raw_clear: np.ndarray, clear_cap: float, tolerance: float,
+def _pull(ctx: RouteContext, pts: np.ndarray, raw_clear: np.ndarray, clear_cap: float, tolerance: float,
           max_deviation: float) -> np.ndarray:
     out, i = [0], 0
     while i < len(pts) - 1:
@@ -487,12 +487,12 @@ def _pull(ctx: _Context, pts: np.ndarray, raw_clear: np.ndarray, clear_cap: floa
     return pts[out]
 
 
-def _valid(ctx: _Context, points: np.ndarray, floor: float) -> bool:
+def _valid(ctx: RouteContext, points: np.ndarray, floor: float) -> bool:
     return bool(in_walkable(ctx.mask, ctx.grid, points).all()
                 and (clearance_at(ctx.clear, ctx.grid, points) >= floor).all())
 
 
-def _spline(ctx: _Context, corners: np.ndarray, floor: float) -> np.ndarray | None:
+def _spline(ctx: RouteContext, corners: np.ndarray, floor: float) -> np.ndarray | None:
     """A smoothing spline through the corner polyline, ends pinned, resampled by arc length: the
     smoothest of `config.smooth_sigma` whose every point lies on a walkable cell with a margin
     >= `floor`; None when each one cuts a corner."""
@@ -519,7 +519,8 @@ def _spline(ctx: _Context, corners: np.ndarray, floor: float) -> np.ndarray | No
     return None
 
 
-def natural_polyline(ctx: _Context, cells: np.ndarray, clear_cap: float, deviation: float) -> tuple[np.ndarray, str]:
+def natural_polyline(ctx: RouteContext, cells: np.ndarray, clear_cap: float,
+                     deviation: float) -> tuple[np.ndarray, str]:
     """The raw cell path made natural: string-pulled, then spline-smoothed. A spline rounds a
     corner towards the obstacle inside the turn, so when every smoothing in `smooth_sigma` cuts
     too deep, the pull is redone keeping `corner_room` more margin; if that fails too, the
@@ -535,7 +536,7 @@ def natural_polyline(ctx: _Context, cells: np.ndarray, clear_cap: float, deviati
     return resample(corners, cfg.spacing), "string_pulled"
 
 
-def _route(ctx: _Context, cells: np.ndarray, points: np.ndarray, shortest: float, how: str) -> Route:
+def _route(ctx: RouteContext, cells: np.ndarray, points: np.ndarray, shortest: float, how: str) -> Route:
     return Route(points, cells.astype(np.int32), polyline_length(points), shortest,
                  float(clearance_at(ctx.clear, ctx.grid, points).mean()), turning(points), how)
 
@@ -556,10 +557,10 @@ def _normals(points: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def shortest_route(walk_mask: np.ndarray, grid: FloorGrid, start_ij, goal_ij, *, spacing: float = 0.05,
-                   _ctx: _Context | None = None) -> Route:
+                   _ctx: RouteContext | None = None) -> Route:
     """The geometric shortest route: the shortest grid path, string-pulled over the walkable
     mask (any angle), resampled by arc length. Its length is the reference for `max_ratio`."""
-    ctx = _ctx or _Context.build(walk_mask, grid, RouteConfig(spacing=spacing))
+    ctx = _ctx or RouteContext.build(walk_mask, grid, RouteConfig(spacing=spacing))
     s, t = ctx.graph.node_of(start_ij), ctx.graph.node_of(goal_ij)
     _, pred = ctx.graph.search([s])
     nodes = GridGraph.trace(pred[0], s, t)
@@ -570,7 +571,7 @@ def shortest_route(walk_mask: np.ndarray, grid: FloorGrid, start_ij, goal_ij, *,
     return _route(ctx, cells, pts, polyline_length(pts), "string_pulled")
 
 
-def _rejection(ctx: _Context, route: Route, shortest: Route) -> str | None:
+def _rejection(ctx: RouteContext, route: Route, shortest: Route) -> str | None:
     """Why a candidate is not a natural route, or None."""
     cfg = ctx.config
     if route.length > cfg.max_ratio * shortest.length + 1e-9:
@@ -598,7 +599,7 @@ def _rejection(ctx: _Context, route: Route, shortest: Route) -> str | None:
 def sample_routes(grid: FloorGrid, walk_mask: np.ndarray, start_ij, goal_ij, rng: np.random.Generator,
                   k: int = 5, config: RouteConfig | None = None, queries=None,
                   body: HumanCylinder | None = None, stats: dict | None = None,
-                  _ctx: _Context | None = None) -> list[Route]:
+                  _ctx: RouteContext | None = None) -> list[Route]:
     """Up to `k` distinct, natural routes from `start_ij` to `goal_ij` (walkable cells), in the
     order found. Fewer come back where the floor offers fewer distinct natural ways (a short walk
     down a corridor has one).
@@ -615,7 +616,7 @@ def sample_routes(grid: FloorGrid, walk_mask: np.ndarray, start_ij, goal_ij, rng
     """
     if k < 1:
         raise ValueError(f"k must be at least 1, got {k}")
-    ctx = _ctx or _Context.build(walk_mask, grid, config, queries, body)
+    ctx = _ctx or RouteContext.build(walk_mask, grid, config, queries, body)
     cfg, g = ctx.config, ctx.graph
     s, t = g.node_of(start_ij), g.node_of(goal_ij)
     if s == t:
@@ -737,7 +738,7 @@ def _sweeps(pred: np.ndarray, angle: np.ndarray) -> np.ndarray:
         hop = nxt
 
 
-def _via_path(ctx: _Context, s: int, t: int, cost: np.ndarray, length: np.ndarray, pick: float,
+def _via_path(ctx: RouteContext, s: int, t: int, cost: np.ndarray, length: np.ndarray, pick: float,
               routes: list[Route], min_sep: float) -> np.ndarray | None:
     """Cells of the least-cost path start -> v -> goal through a via cell v drawn among those where
     that path passes some free-standing obstacle on the other side than the least-cost path does,
@@ -864,7 +865,7 @@ def room_paths(scene, pairs: int, routes_per_pair: int, rng: np.random.Generator
     q = SceneQueries(scene)
     grid = FloorGrid.for_scene(scene, cell)
     mask = walkable(q, grid, body)
-    ctx = _Context.build(mask, grid, config, q if check_geometry else None, body)
+    ctx = RouteContext.build(mask, grid, config, q if check_geometry else None, body)
     main = main_component(mask, ctx.graph)
     anchors = anchor_cells(scene, grid, mask)
     out = []

@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from core.data.paths import RouteConfig, _Context, distance_field, in_walkable, natural_polyline, polyline_length, \
+from core.data.paths import RouteConfig, RouteContext, distance_field, in_walkable, natural_polyline, polyline_length, \
     resample
 from core.errors import UserError
 from core.planning.astar import Unreachable, astar
@@ -48,14 +48,14 @@ class PlanningScene:
     walkable: np.ndarray  # (R, C) bool: the human cylinder fits standing on the cell
     queries: SceneQueries
     body: HumanCylinder
-    smoothing: _Context  # the walkable mask's clearance field and smoothing settings
+    smoothing: RouteContext  # the walkable mask's clearance field and smoothing settings
 
     @classmethod
     def build(cls, scene: Scene, cell: float = 0.1, body: HumanCylinder = HumanCylinder()) -> "PlanningScene":
         q = SceneQueries(scene)
         grid = FloorGrid.for_scene(scene, cell)
         mask = walkable(q, grid, body)
-        return cls(scene, grid, mask, q, body, _Context.build(mask, grid, RouteConfig(), body=body))
+        return cls(scene, grid, mask, q, body, RouteContext.build(mask, grid, RouteConfig(), body=body))
 
 
 @dataclass(frozen=True)
