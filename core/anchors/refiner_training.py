@@ -141,14 +141,15 @@ QUICK = Recipe(rooms=1, poses_per_action=1, train=TrainConfig(epochs=40, batch_s
 
 def train_refiner(out_path: str | Path = DEFAULT_CHECKPOINT, quick: bool = False, seed: int = 0,
                   progress: Callable[[dict], None] | None = None) -> TrainResult:
-    """Make the examples (cached under .cache/refiner), train the PlaceRefiner, write checkpoint + manifest."""
+    """Make the examples (a full run caches them under .cache/refiner), train the PlaceRefiner, write checkpoint + manifest."""
     from core.data.datasets import _rng
 
     recipe = QUICK if quick else FULL
     cfg = RefinerConfig()
     seeds = [int(s) for s in _rng(seed, "train").choice(100_000, size=recipe.rooms, replace=False)]
     t0 = time.perf_counter()
-    arrays, summary = _cached_dataset(seeds, recipe.poses_per_action, seed, cfg, progress)
+    build = refiner_dataset if quick else _cached_dataset  # a quick run's rooms are cheap; keep the cache clean
+    arrays, summary = build(seeds, recipe.poses_per_action, seed, cfg, progress)
     data_seconds = time.perf_counter() - t0
     if not arrays:
         raise RuntimeError("no refiner examples were found in the training rooms")

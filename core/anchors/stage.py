@@ -19,7 +19,7 @@ from core.data.actions import ACTION_TABLE, ACTIONS
 from core.errors import UserError
 from core.scene import labels as L
 
-SAMPLES_PER_ANCHOR = 4  # PoseCVAE samples scored per anchor; the best placement among them is kept
+POSE_TRIES = 4  # PoseCVAE samples tried, one after another, until one finds a placement
 
 
 GHOSTS = 5  # runner-up candidates kept with each anchor, for drawing
@@ -56,26 +56,28 @@ def polish(ps: PlacementScene, body: PosedBody, choice: Choice, config: Optimise
 
 
 def place_anchors(ps: PlacementScene, actions: list[str], model: PoseCVAE, seed: int,
-                  samples: int = SAMPLES_PER_ANCHOR, config: SamplingConfig = SamplingConfig(),
+                  tries: int = POSE_TRIES, config: SamplingConfig = SamplingConfig(),
                   refiner: PlaceRefiner | None = None, optimise: OptimiseConfig | None = None,
                   ghosts: int = GHOSTS) -> list[PlacedAnchor]:
-    """One anchor per action, in order: PoseCVAE samples scored, penalised and sampled, then moved by
-    the PlaceRefiner and polished, each when given. An action with nowhere to go is a UserError."""
+    """One anchor per action, in order: a PoseCVAE sample scored, penalised and sampled (the next
+    sample when one fits nowhere), then moved by the PlaceRefiner and polished, each when given.
+    An action with nowhere to go is a UserError."""
     gen = torch.Generator().manual_seed(seed)
     refine_gen = torch.Generator().manual_seed(seed + 1)  # refining or not leaves the other draws alone
     rng = np.random.default_rng(seed)
     chosen: list[Choice] = []
     out: list[PlacedAnchor] = []
     for action in actions:
-        with torch.no_grad():
-            rot, height = model.sample([action] * samples, gen)
         best = None
-        for r, h in zip(rot.double().numpy(), height.numpy()):
-            body = PosedBody.from_sample(action, r, float(h))
+        for _ in range(tries):
+            with torch.no_grad():
+                rot, height = model.sample([action], gen)
+            body = PosedBody.from_sample(action, rot[0].double().numpy(), float(height[0]))
             placements = score_pose(ps, body)
             c = choose(placements, action, rng, chosen, config)
-            if c is not None and (best is None or c.score > best[0].score):
+            if c is not None:
                 best = (c, body, placements)
+                break
         if best is None:
             raise UserError(unplaceable(ps, action))
         choice, body, placements = best

@@ -100,8 +100,8 @@ def test_refined_anchors_stay_valid_and_near(studio, quick_refiner):
 def test_refining_is_reproducible(studio, quick_refiner):
     model = load_refiner(quick_refiner[0])
     names = parse_actions("sit,stand")
-    a = place_anchors(studio, names, load_pose_cvae(), seed=4, samples=1, refiner=model)
-    b = place_anchors(studio, names, load_pose_cvae(), seed=4, samples=1, refiner=model)
+    a = place_anchors(studio, names, load_pose_cvae(), seed=4, refiner=model)
+    b = place_anchors(studio, names, load_pose_cvae(), seed=4, refiner=model)
     assert [p.choice.xy.tolist() for p in a] == [p.choice.xy.tolist() for p in b]
     assert all(len(p.candidates) >= 1 for p in a)
 
@@ -135,7 +135,7 @@ def _empty_room() -> Scene:
 def test_an_action_the_scene_cannot_offer_is_one_sentence(action, needs):
     ps = PlacementScene.build(_empty_room())
     with pytest.raises(UserError, match=rf"cannot place '{action}': the scene has no .*{needs}"):
-        place_anchors(ps, [action], load_pose_cvae(), seed=0, samples=1)
+        place_anchors(ps, [action], load_pose_cvae(), seed=0, tries=1)
 
 
 def test_an_unknown_action_is_one_sentence():
