@@ -47,12 +47,22 @@ class Placed:
     choice: Choice
 
 
-def diversity(features: np.ndarray, seed: int = 0) -> tuple[float, float]:
-    """(entropy of K-means cluster sizes, mean distance of the samples to their centroid)."""
+def diversity(features: np.ndarray, seed: int = 0, restarts: int = 10) -> tuple[float, float]:
+    """(entropy of K-means cluster sizes, mean distance of the samples to their centroid).
+
+    K-means is run from `restarts` seeded k-means++ starts and the tightest clustering kept, so the
+    figures measure the anchors rather than one unlucky initialisation."""
     k = min(CLUSTERS, len(features))
+    x = features.astype(np.float64)
+    best = None
     with warnings.catch_warnings():  # identical anchors leave clusters empty, which is the point
         warnings.simplefilter("ignore")
-        centroids, label = kmeans2(features.astype(np.float64), k, seed=seed, minit="++")
+        for r in range(restarts):
+            c, lab = kmeans2(x, k, seed=seed + r, minit="++")
+            inertia = float(np.square(x - c[lab]).sum())
+            if best is None or inertia < best[0]:
+                best = (inertia, c, lab)
+    _, centroids, label = best
     p = np.bincount(label, minlength=k) / len(label)
     p = p[p > 0]
     return float(-(p * np.log(p)).sum()), float(np.linalg.norm(features - centroids[label], axis=1).mean())
@@ -94,8 +104,7 @@ def room_rows(ps: PlacementScene, action: str, samples: int, seed: int, pose_mod
     gen, rgen = torch.Generator().manual_seed(seed), torch.Generator().manual_seed(seed + 1)
     rng = np.random.default_rng(seed)
     rot, height = pose_model.sample([action] * samples, gen)
-    scored = [(b, score_pose(ps, b)) for b in (PosedBody.from_sample(action, r, float(h))
-                                               for r, h in zip(rot.double().numpy(), height.numpy()))]
+    scored = [(b, score_pose(ps, b)) for b in PosedBody.from_samples(action, rot.numpy(), height.numpy())]
     scored = [(b, pl) for b, pl in scored if np.isfinite(pl.score).any()]
     if not scored:
         return None

@@ -20,6 +20,7 @@ import torch
 
 from core.anchors.local_scene import ScenePoints
 from core.body.anny_body import anny_body
+from core.body.model import Pose
 from core.data.actions import ACTION_TABLE
 from core.data.static_poses import StaticPose, canonical_pose
 from core.scene import labels as L
@@ -108,22 +109,38 @@ class PosedBody:
                 np.sort(_farthest_order(self.vertices, self.feet, n)) if len(self.feet) else self.feet)
 
     @classmethod
-    def from_sample(cls, action: str, rotations: np.ndarray, pelvis_height: float) -> "PosedBody":
-        """A PoseCVAE sample (canonical rotations, pelvis above its support) as a scoreable body.
+    def from_samples(cls, action: str, rotations: np.ndarray, pelvis_heights: np.ndarray) -> list["PosedBody"]:
+        """PoseCVAE samples (B, 22, 3, 3) canonical rotations and (B,) pelvis heights above the support
+        as scoreable bodies, posed in one batch.
 
         The model does not say which seat height a sitting sample was made for: its feet tell, hanging
         that far below the buttocks. Lying poses get a nominal mattress; the height search re-seats them.
         """
-        flat = StaticPose(action, rotations, 0.0, pelvis_height=float(pelvis_height))
+        rot = torch.as_tensor(np.asarray(rotations), dtype=torch.float32)
+        trans = torch.zeros(len(rot), 3)
+        trans[:, 2] = torch.as_tensor(np.asarray(pelvis_heights, np.float32))
         with torch.no_grad():
-            v = anny_body().forward(canonical_pose(flat), topology="scoring").vertices[0].numpy()
-        support = {"sit": float(-v[:, 2].min()), "lie": NOMINAL_BED}.get(action, 0.0)
-        return cls.of(StaticPose(action, rotations, support, pelvis_height=float(pelvis_height)))
+            verts = anny_body().forward(Pose(trans, rot), topology="scoring").vertices.numpy()
+        out = []
+        for r, h, v in zip(np.asarray(rotations, np.float64), np.asarray(pelvis_heights, float), verts):
+            support = {"sit": float(-v[:, 2].min()), "lie": NOMINAL_BED}.get(action, 0.0)
+            pose = StaticPose(action, r, support, pelvis_height=float(h))
+            out.append(cls._resting(pose, v + np.array([0.0, 0.0, support], np.float32)))
+        return out
+
+    @classmethod
+    def from_sample(cls, action: str, rotations: np.ndarray, pelvis_height: float) -> "PosedBody":
+        return cls.from_samples(action, np.asarray(rotations)[None], np.array([pelvis_height]))[0]
 
     @classmethod
     def of(cls, pose: StaticPose) -> "PosedBody":
         with torch.no_grad():
             v = anny_body().forward(canonical_pose(pose), topology="scoring").vertices[0].numpy()
+        return cls._resting(pose, v)
+
+    @classmethod
+    def _resting(cls, pose: StaticPose, v: np.ndarray) -> "PosedBody":
+        """The contact sets of canonical vertices v of `pose`, resting on its support."""
         h, band = pose.support_height, CONTACT_BAND.get(pose.action, DEFAULT_BAND)
         near = np.abs(v[:, 2] - h) < band
         if pose.action == "sit":  # buttocks and upper thighs carry a sitter; the knees may pass the seat's edge
@@ -173,6 +190,8 @@ class ScoringDetail:
 
 def _farthest_order(points: np.ndarray, pool: np.ndarray, n: int) -> np.ndarray:
     """The first `n` indices of `pool` in farthest-point order (deterministic)."""
+    if not len(pool):
+        return pool
     p = points[pool]
     picked = [int(np.argmax(np.linalg.norm(p - p.mean(0), axis=1)))]
     dist = np.linalg.norm(p - p[picked[0]], axis=1)
@@ -236,13 +255,15 @@ class _Anywhere:
 @dataclass(frozen=True)
 class _OnGrid:
     """Candidates at cell centres and the YAWS grid yaws. A vertex's offset from its cell centre is the
-    same for every cell, so the cell it lands on is the candidate's cell plus an integer shift that
-    is computed once per yaw: the support tests become integer lookups."""
+    same for every cell, so the cell it lands on is the candidate's cell plus an integer shift computed
+    once per yaw; on a height map padded by the largest shift (NaN, no class) that is one flat index
+    addition, and the support tests become integer lookups."""
 
     ps: PlacementScene
     rotated: torch.Tensor  # (YAWS, V, 3) canonical vertices turned by each grid yaw
-    shift: torch.Tensor  # (YAWS, V, 2) long (di, dj) from the candidate's cell to each vertex's cell
-    ij: torch.Tensor  # (N, 2) long cells
+    shift: torch.Tensor  # (YAWS, V) long flat-index shift from a candidate's padded cell to each vertex's
+    padded: tuple[torch.Tensor, torch.Tensor]  # flat padded height and class maps
+    base: torch.Tensor  # (N,) long flat padded index of each candidate's cell
     k: torch.Tensor  # (N,) long yaw indices
     xy: torch.Tensor  # (N, 2) cell centres
 
@@ -250,8 +271,15 @@ class _OnGrid:
     def build(cls, ps: PlacementScene, v: torch.Tensor, cand: np.ndarray) -> "_OnGrid":
         yaws = torch.arange(YAWS) * (2 * np.pi / YAWS)
         rotated = _world(v, torch.zeros(YAWS, 2), yaws)
-        shift = torch.floor(0.5 + rotated[..., [1, 0]] / ps.grid.cell).long()  # i follows y, j follows x
-        return cls(ps, rotated, shift, torch.from_numpy(cand[:, :2]).long(), torch.from_numpy(cand[:, 2]).long(),
+        di = torch.floor(0.5 + rotated[..., 1] / ps.grid.cell).long()  # rows follow y, columns x
+        dj = torch.floor(0.5 + rotated[..., 0] / ps.grid.cell).long()
+        pad = int(max(di.abs().max(), dj.abs().max())) + 1
+        cols = ps.grid.shape[1] + 2 * pad
+        height = np.pad(ps.heights.height.astype(np.float32), pad, constant_values=np.nan)
+        label = np.pad(ps.heights.label.astype(np.int64), pad, constant_values=0)
+        padded = (torch.from_numpy(height).reshape(-1), torch.from_numpy(label).reshape(-1))
+        base = torch.from_numpy((cand[:, 0] + pad) * cols + cand[:, 1] + pad).long()
+        return cls(ps, rotated, di * cols + dj, padded, base, torch.from_numpy(cand[:, 2]).long(),
                    torch.from_numpy(ps.grid.center_of(cand[:, :2]).astype(np.float32)))
 
     def __len__(self) -> int:
@@ -262,22 +290,17 @@ class _OnGrid:
         return self.rotated[:, idx][self.k] + offset[:, None]
 
     def surface(self, idx: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
-        cell = self.shift[:, idx][self.k] + self.ij[:, None]
-        rows, cols = self.ps.grid.shape
-        i, j = cell[..., 0], cell[..., 1]
-        inside = (i >= 0) & (i < rows) & (j >= 0) & (j < cols)
-        flat = i.clamp(0, rows - 1) * cols + j.clamp(0, cols - 1)
-        height, label = self.ps.surface
-        return torch.where(inside, height[flat], torch.nan), torch.where(inside, label[flat], 0)
+        flat = self.shift[:, idx][self.k] + self.base[:, None]
+        return self.padded[0][flat], self.padded[1][flat]
 
     def take(self, keep: torch.Tensor) -> "_OnGrid":
-        return _OnGrid(self.ps, self.rotated, self.shift, self.ij[keep], self.k[keep], self.xy[keep])
+        return _OnGrid(self.ps, self.rotated, self.shift, self.padded, self.base[keep], self.k[keep], self.xy[keep])
 
 
 def score_pose(ps: PlacementScene, body: PosedBody, weights: ScoringWeights = ScoringWeights(),
                detail: ScoringDetail = ScoringDetail()) -> Placements:
     """Score one pose at every candidate cell and YAWS yaws (coarse), the best `exact_top` exactly."""
-    cells = candidate_cells(ps, body)
+    cells = candidate_cells(ps, body) if len(body.support) else np.zeros((0, 2), int)  # nothing to rest on
     cand = np.concatenate([np.repeat(cells, YAWS, axis=0), np.tile(np.arange(YAWS), len(cells))[:, None]], axis=1)
     grid = _OnGrid.build(ps, torch.from_numpy(body.vertices.astype(np.float32)), cand)
     s, z = _score_all(body, grid, weights, detail.coarse_vertices)

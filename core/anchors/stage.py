@@ -95,5 +95,5 @@ def validity_heatmap(ps: PlacementScene, action: str, model: PoseCVAE, seed: int
     own height, the best of several shows every usable seat."""
     with torch.no_grad():
         rot, height = model.sample([action] * poses, torch.Generator().manual_seed(seed))
-    bodies = [PosedBody.from_sample(action, r, float(h)) for r, h in zip(rot.double().numpy(), height.numpy())]
+    bodies = PosedBody.from_samples(action, rot.numpy(), height.numpy())
     return nan_best(np.stack([score_pose(ps, b).heatmap for b in bodies]))

@@ -62,8 +62,8 @@ def test_stage_one_places_cvae_anchors_reproducibly(studio_sit):
 
     ps, _ = studio_sit
     model = load_pose_cvae()
-    a = place_anchors(ps, ["sit", "stand", "sit"], model, seed=3, samples=2)
-    b = place_anchors(ps, ["sit", "stand", "sit"], model, seed=3, samples=2)
+    a = place_anchors(ps, ["sit", "stand", "sit"], model, seed=3)
+    b = place_anchors(ps, ["sit", "stand", "sit"], model, seed=3)
     assert all(x is not None for x in a)
     assert [x.choice.cell for x in a] == [x.choice.cell for x in b]
     assert [x.choice.action for x in a] == ["sit", "stand", "sit"]
