@@ -49,7 +49,8 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--split", choices=("train", "test"), default="train")
 
     t = sub.add_parser("train", help="train a model of the method on the generated data")
-    t.add_argument("model", choices=tuple(TRAINERS), help="; ".join(f"{k}: {v[2]}" for k, v in TRAINERS.items()))
+    t.add_argument("model", choices=(*TRAINERS, "all"),
+                   help="; ".join(f"{k}: {v[2]}" for k, v in TRAINERS.items()) + "; all: every one in turn")
     t.add_argument("--quick", action="store_true", help="a tiny run in seconds (for tests and smoke checks)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--out", default=None, help="output folder (default: assets/models, the shipped checkpoints)")
@@ -216,11 +217,23 @@ TRAINERS = {
 
 
 def cmd_train(args: argparse.Namespace) -> None:
+    import time
+
+    names = list(TRAINERS) if args.model == "all" else [args.model]
+    t0 = time.perf_counter()
+    for name in names:
+        _train_one(name, args)
+    if len(names) > 1:
+        print(f"all {len(names)} models in {time.perf_counter() - t0:.0f} s")
+
+
+def _train_one(name: str, args: argparse.Namespace) -> None:
     import importlib
+    import time
 
     from core.models.train import MODELS
 
-    module_name, fn_name, _ = TRAINERS[args.model]
+    module_name, fn_name, _ = TRAINERS[name]
     module = importlib.import_module(module_name)
     out = (Path(args.out) if args.out else MODELS) / module.CHECKPOINT_NAME
     if out.parent.exists() and not out.parent.is_dir():
@@ -229,12 +242,15 @@ def cmd_train(args: argparse.Namespace) -> None:
 
     def progress(p: dict) -> None:
         if sys.stderr.isatty() and "epoch" in p:
-            print(f"\repoch {p['epoch']}: loss {p.get('loss', float('nan')):.4f}", end="", file=sys.stderr, flush=True)
+            print(f"\r{name} epoch {p['epoch']}: loss {p.get('loss', float('nan')):.4f}", end="", file=sys.stderr,
+                  flush=True)
 
+    t0 = time.perf_counter()
     result = getattr(module, fn_name)(out, quick=args.quick, seed=args.seed, progress=progress)
     if sys.stderr.isatty():
         print(file=sys.stderr)
-    print(f"{out}  ({result.steps} steps in {result.seconds:.0f} s, final loss {result.final['loss']:.4f})")
+    print(f"{out}  ({result.steps} steps, {result.seconds:.0f} s training, {time.perf_counter() - t0:.0f} s "
+          f"with data; final loss {result.final['loss']:.4f})")
 
 
 # table -> (module, function `fn(scenes=, samples=, seed=, progress=) -> core.metrics.table.Table`)
