@@ -7,6 +7,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 INSTALLED := $(VENV)/.installed
 ANNY_CACHE := .cache/anny/.built
+VALIDATOR := tools/gltf-validator/node_modules/.package-lock.json
 # GL through Mesa (EGL offscreen, Xvfb for the window), libusb for open3d.
 DEBS := libgl1 libegl1 libgl1-mesa-dri libegl-mesa0 libglx-mesa0 libusb-1.0-0 xvfb xauth
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
@@ -23,7 +24,7 @@ test: setup
 bench: setup
 	$(VENV)/bin/scenemotion bench
 
-setup: system-packages $(INSTALLED) $(ANNY_CACHE)
+setup: system-packages $(INSTALLED) $(ANNY_CACHE) $(VALIDATOR)
 
 system-packages:
 	@missing=$$(for p in $(DEBS); do dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q "ok installed" || echo $$p; done); \
@@ -42,3 +43,8 @@ $(INSTALLED): pyproject.toml
 $(ANNY_CACHE): $(INSTALLED)
 	$(PY) -m core.body.anny_cache
 	@touch $@
+
+# The Khronos glTF validator, for tests/core/test_export.py (which skips without it).
+$(VALIDATOR): tools/gltf-validator/package-lock.json
+	@if command -v npm >/dev/null; then npm ci --prefix tools/gltf-validator --no-audit --no-fund --loglevel=error; \
+	else echo "npm not found: the glTF validator test will be skipped"; fi
