@@ -13,7 +13,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch loads: 2 cor
 
 from core.errors import UserError  # noqa: E402
 
-SHOW_CHOICES = ("scene", "grid", "body", "motion", "heatmap", "anchors")
+SHOW_CHOICES = ("scene", "grid", "body", "motion", "heatmap", "anchors", "paths")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -29,6 +29,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--actions", default="sit", help="with --show heatmap: the action whose validity to draw")
     r.add_argument("--seed", type=int, default=0, help="seed of the poses drawn for the heatmap / anchors")
     r.add_argument("--optimise", action="store_true", help="with --show anchors: post-optimise each anchor")
+    r.add_argument("--samples", type=int, default=8, help="with --show paths: how many mapper paths to sample")
+    r.add_argument("--from", dest="start", default=None, help="with --show paths: start point X,Y in metres "
+                   "(default: the two anchor spots farthest apart)")
+    r.add_argument("--to", dest="goal", default=None, help="with --show paths: goal point X,Y in metres")
     r.add_argument("--motion", default=None, help="with --show motion: a motion npz (one clip) or a motions "
                    "dataset npz with --index")
     r.add_argument("--index", type=int, default=0, help="which motion of a dataset file")
@@ -125,6 +129,8 @@ def cmd_render(args: argparse.Namespace) -> None:
             image = heatmap(scene, args.actions, args.seed, size)
         elif args.show == "anchors":
             image = anchors(scene, args.actions, args.seed, size, args.optimise)
+        elif args.show == "paths":
+            image = paths(scene, args.samples, args.seed, size, args.start, args.goal)
         else:
             image = scene_picture(scene, args.show, size, args.view)
     save_png(image, args.out)
@@ -178,6 +184,53 @@ def anchors(scene, actions: str, seed: int, size: tuple[int, int], optimise: boo
     return anchors_picture(scene, bodies, size, caption, ghosts)
 
 
+def _point(text: str, what: str):
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise UserError(f"{what} {text!r} is not a point X,Y in metres, e.g. 1.5,2.0.") from None
+    return x, y
+
+
+def paths(scene, samples: int, seed: int, size: tuple[int, int], start: str | None, goal: str | None):
+    """Stage 2: `samples` Neural Mapper paths between two points (given, or the two anchor spots
+    in front of seats and doorways farthest apart), over the walkable grid, with standard A*."""
+    import numpy as np
+    import torch
+
+    from app.render.path_pictures import paths_picture
+    from core.data.paths import anchor_cells
+    from core.planning.mapper import MapperScene, load_mapper, sample_maps
+    from core.planning.planner import PlanningScene, plan_paths, snap
+
+    if samples < 1:
+        raise UserError(f"--samples {samples} must be at least 1.")
+    if (start is None) != (goal is None):
+        raise UserError("--from and --to go together: give both points or neither.")
+    mapper = load_mapper()
+    ps = PlanningScene.build(scene)
+    if start is None:
+        spots = ps.grid.center_of(anchor_cells(scene, ps.grid, ps.walkable))
+        if len(spots) < 2:
+            raise UserError(f"scene {scene.name} has fewer than two seats or doorways to walk between; "
+                            "give --from X,Y --to X,Y.")
+        d = np.linalg.norm(spots[:, None] - spots[None], axis=-1)
+        a, b = np.unravel_index(int(d.argmax()), d.shape)
+        start_xy, goal_xy = spots[a], spots[b]
+    else:
+        start_xy, goal_xy = np.array(_point(start, "--from")), np.array(_point(goal, "--to"))
+    s_ij, g_ij = snap(ps, start_xy, what="--from"), snap(ps, goal_xy, what="--to")
+    if s_ij == g_ij:
+        raise UserError("--from and --to snap to the same floor cell; pick points farther apart.")
+    maps = sample_maps(mapper, MapperScene.build(ps.walkable, ps.grid), s_ij, g_ij, samples,
+                       torch.Generator().manual_seed(seed))
+    planned = plan_paths(ps, start_xy, goal_xy, [None, *maps], mapper.config.weight)
+    caption = (f"{scene.name}  |  {samples} Neural Mapper paths (seed {seed}, w={mapper.config.weight:g}) "
+               f"from ({start_xy[0]:.1f}, {start_xy[1]:.1f}) to ({goal_xy[0]:.1f}, {goal_xy[1]:.1f}) m")
+    return paths_picture(scene, ps.grid, ps.walkable, [p.points for p in planned[1:]], ps.grid.center_of(s_ij),
+                         ps.grid.center_of(g_ij), size, caption, reference=planned[0].points)
+
+
 def _render_motion(args: argparse.Namespace) -> None:
     from app.render.motion_pictures import check_motion_picture_path, save_motion_picture
     from core.data.motion import load_motion_or_dataset
@@ -213,6 +266,9 @@ def cmd_data(args: argparse.Namespace) -> None:
 TRAINERS = {
     "pose": ("core.anchors.pose_cvae", "train_pose_cvae", "the stage-1 PoseCVAE"),
     "refiner": ("core.anchors.refiner_training", "train_refiner", "the stage-1 PlaceRefiner"),
+    "mapper": ("core.planning.mapper", "train_mapper", "the stage-2 NeuralMapper"),
+    "motion": ("core.motion.training", "train_motion", "the stage-3 motion Transformer CVAE"),
+    "encoder": ("core.motion.encoder", "train_encoder", "the stage-3 FD motion encoder"),
 }
 
 
@@ -256,6 +312,8 @@ def _train_one(name: str, args: argparse.Namespace) -> None:
 # table -> (module, function `fn(scenes=, samples=, seed=, progress=) -> core.metrics.table.Table`)
 TABLES = {
     "1": ("core.anchors.evaluate", "table1"),
+    "2": ("core.planning.evaluate", "table2"),
+    "3": ("core.motion.evaluate", "table3"),
 }
 
 

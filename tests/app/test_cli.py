@@ -158,3 +158,26 @@ def test_render_anchors_end_to_end(capsys, tmp_path):
     code, _, err = run(capsys, "render", "--scene", "bedroom", "--show", "anchors", "--actions", "sit,fly",
                        "--out", str(out))
     assert code == 2 and "fly" in err
+
+
+def test_render_paths_between_anchors_and_given_points(capsys, tmp_path):
+    out = tmp_path / "paths.png"
+    code, _, err = run(capsys, "render", "--scene", "studio", "--show", "paths", "--samples", "3", "--size",
+                       "320x240", "--out", str(out))
+    assert code == 0 and out.exists(), err
+    code, _, err = run(capsys, "render", "--scene", "studio", "--show", "paths", "--samples", "2", "--from",
+                       "0.5,3.1", "--to", "4.7,0.6", "--size", "320x240", "--out", str(out))
+    assert code == 0, err
+    for bad, what in ((["--from", "1.0,1.0"], "--to"), (["--from", "x", "--to", "1,1"], "--from"),
+                      (["--samples", "0"], "--samples")):
+        code, _, err = run(capsys, "render", "--scene", "studio", "--show", "paths", *bad, "--out", str(out))
+        assert code == 2 and what in err and "Traceback" not in err
+
+
+def test_train_mapper_quick_and_eval_table_2_json(capsys, tmp_path):
+    code, out, err = run(capsys, "train", "mapper", "--quick", "--out", str(tmp_path))
+    assert code == 0 and (tmp_path / "neural_mapper.pt").exists(), err
+    code, out, err = run(capsys, "eval", "--table", "2", "--scenes", "1", "--samples", "2", "--json")
+    assert code == 0, err
+    table = json.loads(out)
+    assert table["rows"]["Standard"][0] == 0 and "Neural Mapper" in table["rows"]
