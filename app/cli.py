@@ -59,8 +59,21 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--out", default=None, help="output folder (default: assets/models, the shipped checkpoints)")
 
+    y = sub.add_parser("synth", help="synthesise K motions for an action sequence and export them")
+    y.add_argument("--scene", default=None, help="built-in scene name or mesh path (default: the default scene)")
+    y.add_argument("--actions", required=True, help="comma-separated, e.g. lie,sit,stand,walk,squat")
+    y.add_argument("--seed", type=int, default=0)
+    y.add_argument("--samples", type=int, default=1, help="K motions, each with its own anchors, paths and movement")
+    y.add_argument("--avoid", default=None, help="paths avoid this: an .npy floor-grid mask or 'x0,y0,x1,y1;...'")
+    y.add_argument("--optimise", action="store_true", help="post-optimise anchors and motions")
+    y.add_argument("--up", default=None, help="override the mesh's up axis (x, y, z, -y, ...)")
+    y.add_argument("--units", default=None, choices=("m", "cm", "mm"), help="override the mesh's units")
+    y.add_argument("--out", required=True, help="output folder")
+
     e = sub.add_parser("eval", help="reproduce the paper's tables on unseen (test-seed) procedural rooms")
-    e.add_argument("--table", choices=tuple(TABLES), required=True)
+    e.add_argument("--table", choices=(*TABLES, "all"), required=True,
+                   help="1 anchors, 2 paths, 3 motion; all: every table and figures, with --out report.md")
+    e.add_argument("--out", default=None, help="with --table all: the Markdown report to write")
     e.add_argument("--scenes", type=int, default=None, help="how many test rooms (default: each table's own)")
     e.add_argument("--samples", type=int, default=None, help="samples per action / start-goal pair")
     e.add_argument("--seed", type=int, default=0)
@@ -89,6 +102,27 @@ def _load(spec: str | None, up: str | None = None, units: str | None = None):
     return resolve_scene(spec or DEFAULT_SCENE, up=up, units=units)
 
 
+def cmd_synth(args: argparse.Namespace) -> None:
+    from app.synth import synth
+    from core.scene.builtin import BUILTINS
+
+    if args.samples < 1:
+        raise UserError("--samples must be at least 1.")
+    scene = _load(args.scene, args.up, args.units)
+    if args.scene and args.scene not in BUILTINS:
+        print(scene.normalisation.describe(), file=sys.stderr)
+    bar = None
+    if sys.stderr.isatty():
+        def bar(p) -> None:
+            filled = int(20 * p.done / max(p.total, 1))
+            print(f"\r{p.stage:<8}[{'#' * filled}{'.' * (20 - filled)}] {p.note:<30}", end="", file=sys.stderr, flush=True)
+    result = synth(scene, args.actions, args.out, args.seed, args.samples, args.avoid, args.optimise, bar)
+    if bar:
+        print(file=sys.stderr)
+    for f in result.files:
+        print(f)
+
+
 def cmd_scenes(args: argparse.Namespace) -> None:
     from core.scene.builtin import BUILTINS, DEFAULT_SCENE
 
@@ -110,6 +144,7 @@ def cmd_scenes(args: argparse.Namespace) -> None:
 
 
 def cmd_render(args: argparse.Namespace) -> None:
+    from app.render import stage_pictures
     from app.render.pictures import body_picture, scene_picture
     from app.render.png import check_png_path, save_png
     from core.scene.builtin import BUILTINS
@@ -126,109 +161,15 @@ def cmd_render(args: argparse.Namespace) -> None:
         if args.scene and args.scene not in BUILTINS:  # say what was done to the user's own mesh
             print(scene.normalisation.describe(), file=sys.stderr)
         if args.show == "heatmap":
-            image = heatmap(scene, args.actions, args.seed, size)
+            image = stage_pictures.heatmap(scene, args.actions, args.seed, size)
         elif args.show == "anchors":
-            image = anchors(scene, args.actions, args.seed, size, args.optimise)
+            image = stage_pictures.anchors(scene, args.actions, args.seed, size, args.optimise)
         elif args.show == "paths":
-            image = paths(scene, args.samples, args.seed, size, args.start, args.goal)
+            image = stage_pictures.paths(scene, args.samples, args.seed, size, args.start, args.goal)
         else:
             image = scene_picture(scene, args.show, size, args.view)
     save_png(image, args.out)
     print(args.out)
-
-
-HEATMAP_POSES = 8
-
-
-def heatmap(scene, action: str, seed: int, size: tuple[int, int]):
-    """The validity heatmap of stage 1 for `action`: the best over a few PoseCVAE samples."""
-    import numpy as np
-
-    from app.render.pictures import heatmap_picture
-    from core.anchors.placement import PlacementScene
-    from core.anchors.pose_cvae import load_pose_cvae
-    from core.anchors.stage import parse_actions, unplaceable, validity_heatmap
-
-    if len(parse_actions(action)) != 1:
-        raise UserError(f"--actions {action!r}: a heatmap shows one action.")
-    ps = PlacementScene.build(scene)
-    values = validity_heatmap(ps, action, load_pose_cvae(), seed, HEATMAP_POSES)
-    if not np.isfinite(values).any():
-        raise UserError(unplaceable(ps, action))
-    caption = (f"{scene.name}  |  best of {HEATMAP_POSES} '{action}' poses (seed {seed})  |  "
-               f"{np.isfinite(values).sum()} of {values.size} cells valid")
-    return heatmap_picture(scene, values, ps.grid, f"{action} validity", size, caption)
-
-
-def anchors(scene, actions: str, seed: int, size: tuple[int, int], optimise: bool = False):
-    """Stage 1 end to end: PoseCVAE samples, placement scoring, same-action penalty and sampling,
-    PlaceRefiner (and the post-optimisation with --optimise); runner-up candidates as ghosts."""
-    import numpy as np
-
-    from app.render.pictures import anchors_picture
-    from core.anchors.optimise import OptimiseConfig
-    from core.anchors.placement import PlacementScene, placed_vertices
-    from core.anchors.pose_cvae import load_pose_cvae
-    from core.anchors.refiner import load_refiner
-    from core.anchors.stage import parse_actions, place_anchors
-    from core.body.anny_body import anny_body
-
-    names = parse_actions(actions)
-    placed = place_anchors(PlacementScene.build(scene), names, load_pose_cvae(), seed, refiner=load_refiner(),
-                           optimise=OptimiseConfig() if optimise else None)
-    faces = anny_body().faces("display").numpy()
-    bodies = [(p.choice.action, placed_vertices(p.body, p.choice.xy, p.choice.yaw, p.choice.z), faces) for p in placed]
-    ghosts = [(c.action, placed_vertices(p.body, c.xy, c.yaw, c.z), faces) for p in placed for c in p.candidates
-              if np.linalg.norm(c.xy - p.choice.xy) > 0.25]
-    caption = f"{scene.name}  |  anchors for {', '.join(names)} (seed {seed})  |  ghosts: runner-up candidates"
-    return anchors_picture(scene, bodies, size, caption, ghosts)
-
-
-def _point(text: str, what: str):
-    try:
-        x, y = (float(v) for v in text.split(","))
-    except ValueError:
-        raise UserError(f"{what} {text!r} is not a point X,Y in metres, e.g. 1.5,2.0.") from None
-    return x, y
-
-
-def paths(scene, samples: int, seed: int, size: tuple[int, int], start: str | None, goal: str | None):
-    """Stage 2: `samples` Neural Mapper paths between two points (given, or the two anchor spots
-    in front of seats and doorways farthest apart), over the walkable grid, with standard A*."""
-    import numpy as np
-    import torch
-
-    from app.render.path_pictures import paths_picture
-    from core.data.paths import anchor_cells
-    from core.planning.mapper import MapperScene, load_mapper, sample_maps
-    from core.planning.planner import PlanningScene, plan_paths, snap
-
-    if samples < 1:
-        raise UserError(f"--samples {samples} must be at least 1.")
-    if (start is None) != (goal is None):
-        raise UserError("--from and --to go together: give both points or neither.")
-    mapper = load_mapper()
-    ps = PlanningScene.build(scene)
-    if start is None:
-        spots = ps.grid.center_of(anchor_cells(scene, ps.grid, ps.walkable))
-        if len(spots) < 2:
-            raise UserError(f"scene {scene.name} has fewer than two seats or doorways to walk between; "
-                            "give --from X,Y --to X,Y.")
-        d = np.linalg.norm(spots[:, None] - spots[None], axis=-1)
-        a, b = np.unravel_index(int(d.argmax()), d.shape)
-        start_xy, goal_xy = spots[a], spots[b]
-    else:
-        start_xy, goal_xy = np.array(_point(start, "--from")), np.array(_point(goal, "--to"))
-    s_ij, g_ij = snap(ps, start_xy, what="--from"), snap(ps, goal_xy, what="--to")
-    if s_ij == g_ij:
-        raise UserError("--from and --to snap to the same floor cell; pick points farther apart.")
-    maps = sample_maps(mapper, MapperScene.build(ps.walkable, ps.grid), s_ij, g_ij, samples,
-                       torch.Generator().manual_seed(seed))
-    planned = plan_paths(ps, start_xy, goal_xy, [None, *maps], mapper.config.weight)
-    caption = (f"{scene.name}  |  {samples} Neural Mapper paths (seed {seed}, w={mapper.config.weight:g}) "
-               f"from ({start_xy[0]:.1f}, {start_xy[1]:.1f}) to ({goal_xy[0]:.1f}, {goal_xy[1]:.1f}) m")
-    return paths_picture(scene, ps.grid, ps.walkable, [p.points for p in planned[1:]], ps.grid.center_of(s_ij),
-                         ps.grid.center_of(g_ij), size, caption, reference=planned[0].points)
 
 
 def _render_motion(args: argparse.Namespace) -> None:
@@ -320,7 +261,6 @@ TABLES = {
 def cmd_eval(args: argparse.Namespace) -> None:
     import importlib
 
-    module_name, fn_name = TABLES[args.table]
     kw = {k: v for k, v in (("scenes", args.scenes), ("samples", args.samples)) if v is not None}
     if any(v < 1 for v in kw.values()):
         raise UserError("--scenes and --samples must be at least 1.")
@@ -329,6 +269,17 @@ def cmd_eval(args: argparse.Namespace) -> None:
         if sys.stderr.isatty():
             print(f"\r{text:<70}", end="", file=sys.stderr, flush=True)
 
+    if args.table == "all":
+        from app.report import write_report
+
+        if not args.out:
+            raise UserError("--table all writes a report: give --out report.md.")
+        path, tables = write_report(args.out, args.seed, progress=progress, **kw)
+        if sys.stderr.isatty():
+            print(file=sys.stderr)
+        print(json.dumps({"report": str(path), "tables": [t.as_dict() for t in tables]}) if args.json else path)
+        return
+    module_name, fn_name = TABLES[args.table]
     table = getattr(importlib.import_module(module_name), fn_name)(seed=args.seed, progress=progress, **kw)
     if sys.stderr.isatty():
         print(file=sys.stderr)
@@ -349,8 +300,8 @@ def cmd_bench(args: argparse.Namespace) -> None:
         print(f"{r['name']:<34}{r['ms']:>9.1f}{budget:>9}  {base}")
 
 
-COMMANDS = {"scenes": cmd_scenes, "render": cmd_render, "data": cmd_data, "train": cmd_train, "eval": cmd_eval,
-            "bench": cmd_bench}
+COMMANDS = {"scenes": cmd_scenes, "synth": cmd_synth, "render": cmd_render, "data": cmd_data, "train": cmd_train,
+            "eval": cmd_eval, "bench": cmd_bench}
 
 
 def main(argv: list[str] | None = None) -> int:
