@@ -1,0 +1,244 @@
+"""Motions, anchors, paths and scenes as the tensors the stage-3 network reads and writes.
+
+Everything is expressed in a *segment frame*: origin on the floor under the start anchor's pelvis,
+x axis towards the end anchor, so a segment means the same wherever and however it lies in a room.
+The network runs on tokens every STRIDE frames (10 per second); `upsample` brings its output back
+to 30 fps. A token carries the root (pelvis position + 6D orientation, 9 numbers) and the 21 body
+joints (6D each, 126 numbers). Segments of different lengths share a batch through padding masks.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from core.anchors.local_scene import ScenePoints
+from core.body.rotations import axis_angle_to_matrix, matrix_to_rot6d, rot6d_to_matrix, rotation_z
+from core.body.skeleton import NUM_JOINTS
+from core.data.actions import ACTION_TABLE, ACTIONS
+from core.data.motion import Motion
+from core.scene import labels as L
+
+STRIDE = 3  # frames per token: 10 tokens a second keeps a 12 s segment at 121 tokens
+MAX_FRAMES = 360  # longest segment completed in one pass; longer paths are chained
+ROOT_FEATURES = 9
+BODY_FEATURES = 6 * (NUM_JOINTS - 1)
+ANCHOR_FEATURES = 3 + 6 * NUM_JOINTS + 1  # pelvis position, 22 rotations, "pose known" flag
+PATH_FEATURES = 4  # x, y, tangent cos, sin
+POINT_FEATURES = 4  # x, y, z in the segment frame, on-a-surface-the-end-action-rests-on flag
+PATH_SPACING = 0.4  # m between the vertices of a path derived from a motion (like a planned polyline)
+
+
+@dataclass(frozen=True)
+class PoseAnchor:
+    """An anchor as stage 3 needs it: the action and the full world pose it is settled in."""
+
+    action: str
+    trans: np.ndarray  # (3,) pelvis, world
+    rotations: np.ndarray  # (22, 3) axis-angle, [0] root_orient
+
+    @classmethod
+    def of_frame(cls, motion: Motion, frame: int, action: str | None = None) -> "PoseAnchor":
+        act = action or (str(motion.actions[frame]) if motion.actions is not None else "stand")
+        return cls(act, motion.trans[frame].copy(), motion.rotations[frame].copy())
+
+
+@dataclass(frozen=True)
+class SegmentFrame:
+    """World <-> segment frame: a rotation about z by `yaw` and a shift of the floor origin."""
+
+    origin: np.ndarray  # (2,) world xy
+    yaw: float
+
+    @classmethod
+    def between(cls, start_xy: np.ndarray, end_xy: np.ndarray, fallback_yaw: float = 0.0) -> "SegmentFrame":
+        d = np.asarray(end_xy, float) - np.asarray(start_xy, float)
+        yaw = float(np.arctan2(d[1], d[0])) if np.linalg.norm(d) > 1e-3 else float(fallback_yaw)
+        return cls(np.asarray(start_xy, float).copy(), yaw)
+
+    def _r(self, sign: float) -> np.ndarray:
+        c, s = math.cos(self.yaw), math.sin(sign * self.yaw)
+        return np.array([[c, -s], [s, c]])
+
+    def xy_to_local(self, xy: np.ndarray) -> np.ndarray:
+        return (np.asarray(xy, float) - self.origin) @ self._r(-1).T
+
+    def xy_to_world(self, xy: np.ndarray) -> np.ndarray:
+        return np.asarray(xy, float) @ self._r(1).T + self.origin
+
+    def trans_to_local(self, trans: np.ndarray) -> np.ndarray:
+        t = np.asarray(trans, float)
+        return np.concatenate([self.xy_to_local(t[..., :2]), t[..., 2:]], -1)
+
+    def trans_to_world(self, trans: np.ndarray) -> np.ndarray:
+        t = np.asarray(trans, float)
+        return np.concatenate([self.xy_to_world(t[..., :2]), t[..., 2:]], -1)
+
+    def turn(self, sign: float) -> torch.Tensor:
+        """Rz(sign * yaw): +1 takes segment-frame orientations to the world, -1 back."""
+        return rotation_z(torch.tensor(sign * self.yaw, dtype=torch.float64))
+
+
+# --- per-token features -----------------------------------------------------------------------
+
+
+def token_count(frames: int) -> int:
+    return max(2, math.ceil((frames - 1) / STRIDE) + 1)
+
+
+def token_frames(frames: int, tokens: int) -> np.ndarray:
+    """The (fractional) frame each token stands for: first and last tokens are the first and last frames."""
+    return np.linspace(0.0, frames - 1, tokens)
+
+
+def motion_tokens(motion: Motion, frame: SegmentFrame, tokens: int) -> tuple[np.ndarray, np.ndarray]:
+    """(tokens, 9) root and (tokens, 126) body features of a world motion, sampled at the token frames."""
+    idx = np.round(token_frames(len(motion), tokens)).astype(int)
+    rot = axis_angle_to_matrix(torch.from_numpy(motion.rotations[idx]).double())
+    root = frame.turn(-1) @ rot[:, 0]
+    trans = frame.trans_to_local(motion.trans[idx])
+    return (np.concatenate([trans, matrix_to_rot6d(root).numpy()], -1).astype(np.float32),
+            matrix_to_rot6d(rot[:, 1:]).reshape(tokens, -1).numpy().astype(np.float32))
+
+
+def decode_root(root: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(..., 9) -> pelvis position (..., 3) and root orientation (..., 3, 3)."""
+    return root[..., :3], rot6d_to_matrix(root[..., 3:9])
+
+
+def decode_body(body: torch.Tensor) -> torch.Tensor:
+    """(..., 126) -> (..., 21, 3, 3) local joint rotations."""
+    return rot6d_to_matrix(body.unflatten(-1, (NUM_JOINTS - 1, 6)))
+
+
+def anchor_features(anchor: PoseAnchor, frame: SegmentFrame, known: bool = True) -> np.ndarray:
+    """(ANCHOR_FEATURES,) pelvis position and pose in the segment frame; zeros and flag 0 when unknown
+    (the far end of a chained piece, reached in mid-walk)."""
+    if not known:
+        return np.zeros(ANCHOR_FEATURES, np.float32)
+    rot = axis_angle_to_matrix(torch.from_numpy(np.asarray(anchor.rotations, np.float64)))
+    rot[0] = frame.turn(-1) @ rot[0]
+    return np.concatenate([frame.trans_to_local(anchor.trans), matrix_to_rot6d(rot).reshape(-1).numpy(),
+                           [1.0]]).astype(np.float32)
+
+
+def action_index(action: str) -> int:
+    return ACTIONS.index(action)
+
+
+# --- paths ------------------------------------------------------------------------------------
+
+
+def _arc(path: np.ndarray) -> np.ndarray:
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+
+
+def path_length(path: np.ndarray) -> float:
+    return float(_arc(np.asarray(path, float))[-1])
+
+
+def resample_polyline(path: np.ndarray, n: int) -> np.ndarray:
+    """(K, 2) polyline -> (n, 2) points evenly spaced by arc length (ends kept)."""
+    path = np.asarray(path, float)
+    s = _arc(path)
+    if s[-1] < 1e-9:
+        return np.repeat(path[:1], n, 0)
+    u = np.linspace(0.0, s[-1], n)
+    return np.stack([np.interp(u, s, path[:, 0]), np.interp(u, s, path[:, 1])], -1)
+
+
+def path_features(path_local: np.ndarray, tokens: int) -> np.ndarray:
+    """(tokens, 4): the planned path resampled to one point per token, with its tangent direction."""
+    p = resample_polyline(path_local, tokens)
+    d = np.gradient(p, axis=0) if tokens > 1 else np.zeros_like(p)
+    norm = np.linalg.norm(d, axis=1, keepdims=True)
+    d = np.where(norm > 1e-9, d / np.maximum(norm, 1e-9), [1.0, 0.0])
+    return np.concatenate([p, d], -1).astype(np.float32)
+
+
+def path_of_motion(xy: np.ndarray, rng: np.random.Generator | None = None, jitter: float = 0.0) -> np.ndarray:
+    """A coarse polyline through a motion's pelvis track (vertices every PATH_SPACING m, interior ones
+    jittered), standing in for the planned path a motion was made from."""
+    length = path_length(xy)
+    n = max(2, int(round(length / PATH_SPACING)) + 1)
+    p = resample_polyline(xy, n)
+    if rng is not None and jitter > 0 and n > 2:
+        p[1:-1] += rng.normal(0.0, jitter, (n - 2, 2))
+    return p
+
+
+def straight_trajectory(path_local: np.ndarray, tokens: int, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """(tokens, 9) the planned path used directly as the root trajectory ("Ours*", no PathRefiner):
+    even progress along the path, the pelvis upright facing along it at standing height, easing from
+    the start anchor's pelvis and into the end anchor's over the first and last fifth."""
+    from core.body.anny_body import anny_body
+    from core.body.skeleton import standing_root
+
+    p = path_features(path_local, tokens)
+    heading = torch.from_numpy(np.arctan2(p[:, 3], p[:, 2]).astype(np.float64))
+    upright = matrix_to_rot6d(standing_root(heading)).numpy()
+    z = np.full(tokens, anny_body().standing_pelvis_height())
+    six = upright.copy()
+    ramp = max(1, tokens // 5)
+    w = np.clip(np.arange(tokens) / ramp, 0, 1)
+    w = np.minimum(w, np.clip((tokens - 1 - np.arange(tokens)) / ramp, 0, 1))
+    w = w * w * (3 - 2 * w)
+    head_w, tail = np.arange(tokens) < tokens / 2, np.arange(tokens) >= tokens / 2
+    for mask, anchor in ((head_w, start), (tail, end)):
+        z[mask] = w[mask] * z[mask] + (1 - w[mask]) * anchor[2]
+        six[mask] = w[mask, None] * upright[mask] + (1 - w[mask, None]) * anchor[3:9]
+    return np.concatenate([p[:, :2], z[:, None], six], -1).astype(np.float32)
+
+
+# --- scene ------------------------------------------------------------------------------------
+
+
+def scene_points(sp: ScenePoints, path_world: np.ndarray, frame: SegmentFrame, end_action: str, n: int,
+                 radius: float, rng: np.random.Generator) -> np.ndarray:
+    """(n, 4) furniture points within `radius` of the path, in the segment frame (zeros in an empty corridor)."""
+    probe = resample_polyline(path_world, max(2, int(path_length(path_world) / 0.2) + 1))
+    near = np.unique(np.concatenate([np.asarray(i, int) for i in sp.tree.query_ball_point(probe, radius)]
+                                    + [np.zeros(0, int)]))
+    near = near[sp.labels[near] != L.FLOOR]
+    out = np.zeros((n, POINT_FEATURES), np.float32)
+    if len(near):
+        pick = near[rng.choice(len(near), size=n, replace=len(near) < n)]
+        allowed = np.isin(sp.labels[pick], [L.ID[c] for c in ACTION_TABLE[end_action]["support"]])
+        out[:, :2] = frame.xy_to_local(sp.points[pick, :2])
+        out[:, 2] = sp.points[pick, 2]
+        out[:, 3] = allowed
+    return out
+
+
+# --- batching ---------------------------------------------------------------------------------
+
+
+def sinusoidal(tokens: int, width: int) -> torch.Tensor:
+    """(tokens, width) the Transformer's sinusoidal time encoding."""
+    pos = torch.arange(tokens, dtype=torch.float32)[:, None]
+    div = torch.exp(torch.arange(0, width, 2, dtype=torch.float32) * (-math.log(10_000.0) / width))
+    pe = torch.zeros(tokens, width)
+    pe[:, 0::2], pe[:, 1::2] = torch.sin(pos * div), torch.cos(pos * div)
+    return pe
+
+
+def pad(sequences: list[np.ndarray], length: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Ragged (n_i, ...) arrays -> (B, N, ...) zero-padded and a (B, N) mask, True on real tokens."""
+    n = length or max(len(s) for s in sequences)
+    out = np.zeros((len(sequences), n, *sequences[0].shape[1:]), np.float32)
+    mask = np.zeros((len(sequences), n), bool)
+    for i, s in enumerate(sequences):
+        out[i, :len(s)], mask[i, :len(s)] = s, True
+    return out, mask
+
+
+def upsample(tokens: torch.Tensor, frames: int) -> torch.Tensor:
+    """(n, F) token features -> (frames, F), linear in time (6D parts are re-orthonormalised on decoding)."""
+    t = torch.from_numpy(token_frames(frames, len(tokens)).astype(np.float32))
+    f = torch.arange(frames, dtype=torch.float32)
+    hi = torch.searchsorted(t, f).clamp(1, len(t) - 1)
+    w = ((f - t[hi - 1]) / (t[hi] - t[hi - 1]).clamp_min(1e-6)).clamp(0, 1)[:, None]
+    return tokens[hi - 1] * (1 - w) + tokens[hi] * w

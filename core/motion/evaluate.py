@@ -1,0 +1,212 @@
+"""The paper's Table 3 on unseen rooms: how natural (FD) and diverse (APD) completed motions are.
+
+Inputs come from the motion dataset's test split (test-seed rooms only): each segment's first and
+last frames are the start and end anchors, a coarse polyline through its pelvis track is the planned
+path (the dataset keeps anchors, not the planner's output), and the segment itself is the reference
+motion FD compares against. Rows, each without and with the post-optimisation (core.motion.postopt):
+- Procedural baseline: the data generator (core.data.segments) run again for the same anchors along
+  the same path, with fresh random style;
+- Ours*: the MotionSynthesizer on the planned path used directly as trajectory (no PathRefiner);
+- Ours: PathRefiner + MotionSynthesizer.
+FD (DESIGN.md §7) is computed on the encoder's features of 2 s windows; "FD walk (real)" compares the
+walking windows with the real retargeted walk clips. APD: mean pairwise distance between the samples
+of one anchor pair (pelvis position + axis-angle of every joint, resampled to a common length),
+averaged over pairs. Non-collision: share of scoring-mesh vertices with SDF > -2 cm; contact: share of
+frames with a vertex within 2 cm of a surface; foot skate: stance sliding of the foot joints (cm per
+frame); end error: the largest joint distance at the first/last frame to the anchor poses (cm).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import torch
+
+from core.body.anny_body import anny_body
+from core.data.motion import Motion
+from core.metrics.diversity import apd, resample_frames
+from core.metrics.physical import CONTACT_TOLERANCE, foot_report, grounded_heights, joints_of
+from core.metrics.table import Table
+from core.motion.complete import MotionScene, complete
+from core.motion.encoder import MotionEncoder, encode, load_encoder
+from core.motion.encoding import PoseAnchor, path_of_motion
+from core.motion.model import MotionModel
+from core.motion.postopt import postoptimise
+
+ROWS = {"procedural": "Procedural baseline", "ours_star": "Ours*", "ours": "Ours"}
+FIGURES = ("FD", "APD", "FD walk (real)", "Non-collision", "Contact", "Foot skate (cm)", "End error (cm)")
+COLUMNS = [f"{c} {o}" for o in ("w/o opt", "w/ opt") for c in FIGURES]
+COLLISION_TOLERANCE = 0.02  # m a vertex may be inside the scene and still count as not colliding
+APD_FRAMES = 60
+FRAME_STEP = 3  # physical figures look at every 3rd frame
+
+
+def frechet_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """||mu1 - mu2||^2 + Tr(S1 + S2 - 2 sqrtm(S1 S2)); 1e-6 I is added when sqrtm is not finite.
+    NaN when either set has fewer than two features (no covariance)."""
+    if len(a) < 2 or len(b) < 2:
+        return float("nan")
+    mu1, mu2 = a.mean(0), b.mean(0)
+    s1, s2 = np.cov(a, rowvar=False), np.cov(b, rowvar=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+        try:
+            trace_root = float(np.trace(np.real(scipy.linalg.sqrtm(s1 @ s2))))
+        except np.linalg.LinAlgError:
+            trace_root = float("nan")
+    if not np.isfinite(trace_root):
+        # Tr sqrtm(S1 S2) = Tr sqrtm(A S2 A) with A = sqrtm(S1): symmetric, so eigenvalues stay real.
+        eye = 1e-6 * np.eye(len(s1))
+        a_half = np.real(scipy.linalg.sqrtm(s1 + eye))
+        trace_root = float(np.sqrt(np.clip(np.linalg.eigvalsh(a_half @ (s2 + eye) @ a_half), 0, None)).sum())
+    return float(np.sum((mu1 - mu2) ** 2) + np.trace(s1 + s2) - 2 * trace_root)
+
+
+@dataclass
+class Case:
+    """One test segment: its room, anchors, planned path and the reference motion."""
+
+    scene: MotionScene
+    start: PoseAnchor
+    end: PoseAnchor
+    path: np.ndarray
+    reference: Motion
+
+
+def test_cases(scenes: int, per_scene: int, seed: int) -> list[Case]:
+    from core.data.datasets import motion_dataset, unpack_motions
+    from core.motion.training import room_of
+
+    arrays, _ = motion_dataset(seed, scenes * per_scene, "test", per_room=per_scene)
+    rooms: dict[str, MotionScene] = {}
+    cases = []
+    for m in unpack_motions(arrays):
+        key = str(m.meta["scene"])
+        rooms.setdefault(key, MotionScene(room_of(m)))
+        cases.append(Case(rooms[key], PoseAnchor.of_frame(m, 0), PoseAnchor.of_frame(m, len(m) - 1),
+                          path_of_motion(m.trans[:, :2]), m))
+    return cases
+
+
+def procedural_samples(case: Case, samples: int, seed: int) -> list[Motion]:
+    """The data generator for the same anchors, walking the same path (its ends meet its transitions)."""
+    from core.data.segments import Anchor, segment
+
+    meta = case.reference.meta
+    anchors = [Anchor(d["action"], np.array(d["xy"]), d["heading"], d["support"], d["object"])
+               for d in (meta["start"], meta["goal"])]
+    inner = case.path[1:-1]
+
+    def plan(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.concatenate([a[None], inner, b[None]])
+
+    return [segment(anchors[0], anchors[1], plan, np.random.default_rng([seed, s, 7])) for s in range(samples)]
+
+
+def _vertices_sdf(case: Case, m: Motion) -> np.ndarray:
+    frames = np.arange(0, len(m), FRAME_STEP)
+    with torch.no_grad():
+        v = anny_body().forward(m.pose(frames), topology="scoring").vertices.float()
+        return case.scene.sdf(v).numpy()
+
+
+def _walking(m: Motion, mid: np.ndarray) -> np.ndarray:
+    return np.asarray(m.actions)[mid] == "walk"
+
+
+def _end_error(m: Motion, case: Case, skel) -> float:
+    ends = Motion(np.stack([m.trans[0], m.trans[-1]]), np.stack([m.rotations[0], m.rotations[-1]]))
+    anchors = Motion(np.stack([case.start.trans, case.end.trans]), np.stack([case.start.rotations,
+                                                                             case.end.rotations]))
+    return float(np.linalg.norm(joints_of(ends, skel) - joints_of(anchors, skel), axis=-1).max())
+
+
+def summarise(samples: list[list[Motion]], cases: list[Case], encoder: MotionEncoder, reference: np.ndarray,
+              real_walk: np.ndarray) -> list[float]:
+    """One row's figures (FIGURES order) from its samples, per case."""
+    skel = anny_body().skeleton()
+    grounded = grounded_heights(skel, anny_body().standing_pelvis_height())
+    motions = [m for ms in samples for m in ms]
+    feats = encode(encoder, motions)
+    walk = encode(encoder, motions, frames=_walking)
+    apds = [apd(np.stack([np.concatenate([resample_frames(m.trans, APD_FRAMES).ravel(),
+                                          resample_frames(m.rotations, APD_FRAMES).ravel()]) for m in ms]))
+            for ms in samples]
+    free, touch, skate, ends = [], [], [], []
+    for case, ms in zip(cases, samples):
+        for m in ms:
+            d = _vertices_sdf(case, m)
+            free.append(float((d > -COLLISION_TOLERANCE).mean()))
+            touch.append(float((d.min(1) < CONTACT_TOLERANCE).mean()))
+            skate.append(foot_report(joints_of(m, skel), grounded).skate_mean)
+            ends.append(_end_error(m, case, skel))
+    fd_walk = frechet_distance(walk, real_walk)
+    return [frechet_distance(feats, reference), float(np.mean(apds)), fd_walk, float(np.mean(free)),
+            float(np.mean(touch)), 100 * float(np.mean(skate)), 100 * float(np.max(ends))]
+
+
+def real_walk_features(encoder: MotionEncoder) -> np.ndarray:
+    from core.data.deepmimic import MOTIONS_DIR
+    from core.data.motion import load_motion
+
+    clips = [_looped(load_motion(MOTIONS_DIR / f"{n}.npz"), 4 * encoder.config.window)
+             for n in ("walk", "walker_walk_forward")]
+    return np.concatenate([encode(encoder, [c], stride=2) for c in clips])
+
+
+def _looped(clip: Motion, frames: int) -> Motion:
+    """A cyclic clip (the DeepMimic walks are one or two strides) repeated to `frames`, each cycle
+    carried on from where the last one ended."""
+    reps = -(-frames // len(clip))
+    step = clip.trans[-1] - clip.trans[0]
+    step[2] = 0.0
+    trans = np.concatenate([clip.trans + k * step for k in range(reps)])
+    return Motion(trans, np.tile(clip.rotations, (reps, 1, 1)), clip.fps)
+
+
+def table3(scenes: int = 10, samples: int = 5, seed: int = 0, progress: Callable[[str], None] | None = None,
+           per_scene: int = 2, model: MotionModel | None = None, encoder: MotionEncoder | None = None) -> Table:
+    from core.motion.training import load_motion_model
+
+    if samples < 2:
+        raise ValueError("Table 3's APD needs at least two samples per anchor pair")
+    t0 = time.perf_counter()
+    model = model or load_motion_model()
+    encoder = encoder or load_encoder()
+    cases = test_cases(scenes, per_scene, seed)
+    figures: dict[tuple[str, bool], list[list[Motion]]] = {(r, o): [] for r in ROWS for o in (False, True)}
+    for k, case in enumerate(cases):
+        raw = {"procedural": procedural_samples(case, samples, seed + k),
+               "ours_star": complete(case.scene, case.start, case.end, case.path, model, samples, seed + k,
+                                     refine=False),
+               "ours": complete(case.scene, case.start, case.end, case.path, model, samples, seed + k)}
+        for row, ms in raw.items():
+            figures[row, False].append(ms)
+            figures[row, True].append([postoptimise(m, case.scene.sdf, case.start, case.end) for m in ms])
+        if progress:
+            progress(f"table 3: segment {k + 1}/{len(cases)}")
+    reference = encode(encoder, [c.reference for c in cases])
+    real_walk = real_walk_features(encoder)
+    rows = {}
+    for row, name in ROWS.items():
+        rows[name] = summarise(figures[row, False], cases, encoder, reference, real_walk) + \
+            summarise(figures[row, True], cases, encoder, reference, real_walk)
+    rooms = sorted({c.scene.scene.source for c in cases})
+    return Table(
+        "Table 3: motion completion on unseen rooms", COLUMNS, rows,
+        notes=[f"{len(cases)} segments (start/end anchors + planned path) from the motion dataset's test split in "
+               f"{len(rooms)} test-seed rooms, {samples} samples each; FD on {encoder.config.feature}-d encoder "
+               "features of 2 s windows against the test segments themselves; FD walk (real): walking windows "
+               "against the real retargeted walk clips; APD on pelvis position + axis-angle per joint over "
+               f"{APD_FRAMES} resampled frames; non-collision: share of vertices with SDF > "
+               f"-{COLLISION_TOLERANCE} m; contact: share of frames with a vertex within {CONTACT_TOLERANCE} m "
+               "of a surface; foot skate in cm per frame of stance; end error: worst joint distance to the "
+               "anchor poses at the first/last frame.",
+               f"{time.perf_counter() - t0:.0f} s on this machine."],
+        setup={"scenes": rooms, "segments": len(cases), "samples": samples, "seed": seed, "per_scene": per_scene})
+

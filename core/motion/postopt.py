@@ -1,0 +1,187 @@
+"""Optional clean-up of a completed motion: exact anchor ends, no penetration, planted stance feet.
+
+The network's frames are close to, not exactly at, the anchors, its feet slide a little in stance,
+and a hand or knee may graze furniture. In order:
+1. penetration push-out: a smooth per-frame pelvis offset, found by gradient descent on the scene
+   SDF at the body's scoring vertices, that lifts or moves the body out of what it is inside of;
+2. foot planting: while an ankle (or toe) is within reach of the floor, it is pinned where it
+   stands, and the leg is re-solved with the analytic leg IK (core.data.legik);
+3. anchor match: the differences to the anchors' poses at the first and last frames are faded in
+   over a few frames, so both ends equal the anchors exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from scipy.spatial.transform import Rotation
+
+from core.body.anny_body import anny_body
+from core.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
+from core.data.legik import Leg, flat_ankle_height, leg_ik
+from core.data.motion import Motion
+from core.metrics.physical import CONTACT_TOLERANCE
+from core.motion.encoding import PoseAnchor
+from core.scene.sdf_grid import SDFGrid
+
+PUSH_EVERY = 3  # every 3rd scoring vertex (~400) is enough to find what is inside furniture
+
+
+@dataclass(frozen=True)
+class PostOptConfig:
+    blend: int = 12  # frames over which an end correction fades out
+    push_steps: int = 40
+    push_margin: float = 0.01  # m: vertices deeper than this inside the scene are pushed out
+    push_smooth: float = 50.0  # weight of the offset's frame-to-frame change
+    stance_height: float = CONTACT_TOLERANCE + 0.01  # m above a flat foot's height that still counts as stance
+    ease: int = 4  # frames over which a planted foot lets go of (or reaches) its pin
+    drift: float = 0.25  # m a low foot may glide before it is planted afresh
+    clearance: float = CONTACT_TOLERANCE + 0.01  # m a swinging foot is lifted above its flat height
+    stance_speed: float = 0.035  # m per frame: a low foot slower than this stands (a swinging one is faster)
+
+
+def _fade(frames: int, blend: int) -> np.ndarray:
+    """1 at frame 0 easing to 0 at frame `blend`."""
+    x = np.clip(np.arange(frames) / max(blend, 1), 0, 1)
+    return 1 - x * x * (3 - 2 * x)
+
+
+def match_ends(motion: Motion, start: PoseAnchor | None, end: PoseAnchor | None, blend: int) -> Motion:
+    """Fade the first frame into `start` and the last into `end` exactly (rotations composed on the left)."""
+    trans = motion.trans.astype(np.float64).copy()
+    rot = axis_angle_to_matrix(torch.from_numpy(motion.rotations).double())
+    for anchor, frame, w in ((start, 0, _fade(len(motion), blend)), (end, -1, _fade(len(motion), blend)[::-1].copy())):
+        if anchor is None:
+            continue
+        trans += w[:, None] * (anchor.trans - trans[frame])
+        target = axis_angle_to_matrix(torch.from_numpy(np.asarray(anchor.rotations, np.float64)))
+        delta = matrix_to_axis_angle(target @ rot[frame].transpose(-1, -2))  # (22, 3)
+        step = axis_angle_to_matrix(delta[None] * torch.from_numpy(w)[:, None, None])
+        rot = step @ rot
+    out = Motion(trans, matrix_to_axis_angle(rot).numpy(), motion.fps, motion.actions, motion.meta)
+    if start is not None:
+        out.trans[0], out.rotations[0] = start.trans, start.rotations
+    if end is not None:
+        out.trans[-1], out.rotations[-1] = end.trans, end.rotations
+    return out
+
+
+def push_out(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
+    """Shift the pelvis per frame (smoothly, ends fixed) until the body's vertices leave the scene."""
+    with torch.no_grad():
+        verts = anny_body().forward(motion.pose(), topology="scoring").vertices.float()[:, ::PUSH_EVERY]
+        if not bool((sdf(verts) < -cfg.push_margin).any()):
+            return motion
+    n = len(motion)
+    pinned = torch.ones(n, 1)
+    pinned[0] = pinned[-1] = 0
+    offset = torch.zeros(n, 3, requires_grad=True)
+    opt = torch.optim.Adam([offset], lr=0.01)
+    for _ in range(cfg.push_steps):
+        d = offset * pinned
+        depth = torch.relu(-sdf(verts + d[:, None]) - cfg.push_margin)
+        loss = depth.square().sum(1).mean() + cfg.push_smooth * d.diff(dim=0).square().sum(1).mean() \
+            + 0.1 * d.square().sum(1).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    d = (offset * pinned).detach().numpy()
+    return Motion(motion.trans + d, motion.rotations, motion.fps, motion.actions, motion.meta)
+
+
+def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
+    """[start, stop) of each run of True."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], flags.astype(int), [0]])))
+    return list(zip(edges[::2], edges[1::2]))
+
+
+def _pins(points: np.ndarray, low: np.ndarray, cfg: "PostOptConfig") -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame pinned xy of one foot joint and how strongly it is pinned (1 in stance, easing off).
+
+    A run of low frames is cut wherever the joint has drifted `drift` from where the piece began, so a
+    foot the network lets glide is re-planted every few centimetres instead of being dragged back."""
+    pin = points[:, :2].copy()
+    weight = np.zeros(len(points))
+    for a, b in _runs(low):
+        first = a
+        for f in range(a, b + 1):
+            if f == b or np.linalg.norm(points[f, :2] - points[first, :2]) > cfg.drift:
+                pin[first:f] = np.median(points[first:f, :2], axis=0)
+                first = f
+        if b - a > 2:  # soften the steps between pieces of one run
+            kernel = np.ones(3) / 3
+            for k in range(2):
+                pin[a + 1:b - 1, k] = np.convolve(pin[a:b, k], kernel, mode="valid")
+        weight[a:b] = 1.0
+        for k in range(1, cfg.ease + 1):  # hold the pin a little before and after, fading
+            for f in (a - k, b - 1 + k):
+                if 0 <= f < len(points) and weight[f] < 1 - k / (cfg.ease + 1):
+                    pin[f], weight[f] = pin[a] if f < a else pin[b - 1], 1 - k / (cfg.ease + 1)
+    return pin, weight
+
+
+def _speed(points: np.ndarray) -> np.ndarray:
+    """Horizontal distance per frame (central differences)."""
+    return np.linalg.norm(np.gradient(points[:, :2], axis=0), axis=1)
+
+
+def _turn_towards(g: np.ndarray, local: np.ndarray, goal: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """Rotate frames g (N, 3, 3) so g @ local points along goal (N, 3), by `weight` (N,) of the way."""
+    a = g @ local
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b = goal / np.maximum(np.linalg.norm(goal, axis=1, keepdims=True), 1e-9)
+    axis = np.cross(a, b)
+    sin = np.linalg.norm(axis, axis=1)
+    angle = np.arctan2(sin, np.sum(a * b, axis=1)) * weight
+    rotvec = axis / np.maximum(sin, 1e-9)[:, None] * angle[:, None]
+    return Rotation.from_rotvec(rotvec).as_matrix() @ g
+
+
+def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
+    """Pin each foot while it is in stance and re-solve its leg."""
+    skel = anny_body().skeleton()
+    pose = motion.pose()
+    rot = pose.rotations.double().numpy().copy()
+    trans = motion.trans.astype(np.float64)
+    joints, glob = (x.numpy() for x in skel.forward_kinematics(torch.from_numpy(trans), torch.from_numpy(rot)))
+    ankle_floor = flat_ankle_height(skel, anny_body().standing_pelvis_height())
+    for side in ("left", "right"):
+        leg = Leg.of(skel, side)
+        ankle, toe, g_ankle = joints[:, leg.ankle], joints[:, leg.foot], glob[:, leg.ankle]
+        toe_floor = ankle_floor + (skel.offsets.double().numpy()[leg.foot][1])
+        ankle_low = (ankle[:, 2] < ankle_floor + cfg.stance_height) & (_speed(ankle) < cfg.stance_speed)
+        toe_low = (toe[:, 2] < toe_floor + cfg.stance_height) & (_speed(toe) < cfg.stance_speed)
+        a_pin, a_w = _pins(ankle, ankle_low, cfg)
+        t_pin, t_w = _pins(toe, toe_low, cfg)
+        target = ankle.copy()
+        # A rolling foot (toe down, heel up) keeps its toe where it is: the ankle moves with it.
+        roll = t_w * (1 - a_w)
+        from_toe = np.concatenate([t_pin, toe[:, 2:]], 1) - (g_ankle @ leg.toe)
+        target[:, :2] += roll[:, None] * (from_toe[:, :2] - target[:, :2])
+        target[:, :2] += a_w[:, None] * (a_pin - target[:, :2])
+        target[:, 2] = np.maximum(target[:, 2], ankle_floor - 0.005)
+        # A foot that moves fast near the floor is swinging, not standing: lift it clear of the floor.
+        swing = np.maximum(np.maximum(ankle_floor - ankle[:, 2], toe_floor - toe[:, 2]) + cfg.clearance, 0.0)
+        swing *= (_speed(ankle) >= cfg.stance_speed) * (1 - np.maximum(a_w, t_w))
+        target[:, 2] += np.convolve(swing, np.ones(5) / 5, mode="same")
+        # A flat foot (both down) turns so its toe points at the toe's pin, keeping both joints still.
+        toe_goal = np.concatenate([t_pin, toe[:, 2:]], 1)
+        g_ankle = _turn_towards(g_ankle, leg.toe, toe_goal - target, a_w * t_w)
+        forward = glob[:, 0, :, 2].copy()
+        forward[:, 2] = 0
+        rot[:, leg.hip], rot[:, leg.knee], rot[:, leg.ankle] = leg_ik(leg, rot[:, 0], trans, target, g_ankle, forward)
+    rotations = matrix_to_axis_angle(torch.from_numpy(rot)).numpy()
+    return Motion(trans, rotations, motion.fps, motion.actions, motion.meta)
+
+
+def postoptimise(motion: Motion, sdf: SDFGrid | None, start: PoseAnchor | None, end: PoseAnchor | None,
+                 cfg: PostOptConfig = PostOptConfig()) -> Motion:
+    """The clean-up in order: push-out (when an SDF is given), foot planting, exact ends."""
+    out = match_ends(motion, start, end, cfg.blend)
+    if sdf is not None:
+        out = push_out(out, sdf, cfg)
+    out = plant_feet(out, cfg)
+    return match_ends(out, start, end, cfg.blend)
+

@@ -1,0 +1,121 @@
+"""Stage 3: encoding, the Transformer CVAE's masks and seeds, a quick training run, completion, post-opt."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from core.body.anny_body import anny_body
+from core.metrics.physical import joints_of
+from core.motion.complete import MotionScene, complete
+from core.motion.encoding import (MAX_FRAMES, PoseAnchor, SegmentFrame, pad, path_of_motion, token_count,
+                                  upsample)
+from core.motion.model import MotionConfig, MotionModel
+from core.motion.postopt import postoptimise
+from core.motion.training import Batches, build_examples, cached_motions, room_of, train_motion, training_tensors
+from core.models.train import load_checkpoint
+
+TINY = MotionConfig(width=32, latent=8, heads=2, layers=1, ff=64, points=32)
+
+
+@pytest.fixture(scope="module")
+def motions():
+    return cached_motions(5, 3, cache=False)[0]
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = tmp_path_factory.mktemp("motion") / "motion_cvae.pt"
+    result = train_motion(out, quick=True, seed=0)
+    return out, result
+
+
+def test_segment_frame_round_trips():
+    f = SegmentFrame.between(np.array([1.0, 2.0]), np.array([3.0, 4.0]))
+    xy = np.random.default_rng(0).normal(size=(5, 2))
+    assert np.allclose(f.xy_to_world(f.xy_to_local(xy)), xy)
+    assert np.allclose(f.xy_to_local(np.array([3.0, 4.0])), [np.sqrt(8), 0.0])
+
+
+def test_upsample_keeps_the_ends():
+    tokens = torch.randn(token_count(100), 5)
+    out = upsample(tokens, 100)
+    assert out.shape == (100, 5) and torch.allclose(out[0], tokens[0]) and torch.allclose(out[-1], tokens[-1])
+
+
+def test_variable_length_batches_are_masked(motions):
+    arrays, _ = build_examples(motions, TINY, seed=0)
+    model = MotionModel(TINY).eval()
+    data = training_tensors(arrays, model)
+    lengths = data["mask"].sum(1)
+    assert len(set(lengths.tolist())) > 1 and data["root"].shape[1] == int(lengths.max())
+    short = int(lengths.argmin())
+    z = torch.randn(len(lengths), TINY.latent, generator=torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        ctx, steps = model.refiner.condition(data)
+        together = model.refiner.cvae.decode(z, ctx, steps, data["mask"])
+        one = {k: v[[short]] for k, v in data.items()}
+        n = int(lengths[short])
+        one = {k: v[:, :n] if k in ("root", "body", "path", "mask", "joints") else v for k, v in one.items()}
+        ctx1, steps1 = model.refiner.condition(one)
+        alone = model.refiner.cvae.decode(z[[short]], ctx1, steps1, one["mask"])
+    assert torch.allclose(together[short, :n], alone[0], atol=1e-5)  # padding changes nothing
+
+
+def test_batches_cut_to_their_longest(motions):
+    arrays, _ = build_examples(motions, TINY, seed=0)
+    data = training_tensors(arrays, MotionModel(TINY))
+    for batch in Batches(data, 2, seed=0):
+        assert batch["mask"][:, -1].any() and batch["root"].shape[:2] == batch["mask"].shape
+
+
+def test_pad_masks():
+    x, m = pad([np.ones((3, 2)), np.ones((5, 2))])
+    assert x.shape == (2, 5, 2) and m.sum() == 8 and not m[0, 3:].any()
+
+
+def test_quick_training_lowers_the_loss_and_loads(trained):
+    out, result = trained
+    assert result.history[-1]["loss"] < result.history[0]["loss"]
+    model = load_checkpoint(out, MotionModel).model
+    assert isinstance(model.config, MotionConfig) and model.config.frames_per_metre > 0
+
+
+def _case(motions):
+    m = motions[0]
+    return MotionScene(room_of(m)), PoseAnchor.of_frame(m, 0), PoseAnchor.of_frame(m, len(m) - 1), \
+        path_of_motion(m.trans[:, :2])
+
+
+def test_complete_is_seeded_finite_and_follows_the_length(trained, motions):
+    model = load_checkpoint(trained[0], MotionModel).model
+    ms, start, end, path = _case(motions)
+    a = complete(ms, start, end, path, model, samples=3, seed=4)
+    b = complete(ms, start, end, path, model, samples=3, seed=4)
+    assert len(a) == 3 and all(np.array_equal(x.rotations, y.rotations) for x, y in zip(a, b))
+    assert all(np.isfinite(m.trans).all() and np.isfinite(m.rotations).all() for m in a)
+    assert not np.array_equal(a[0].rotations, a[1].rotations)  # samples differ
+    star = complete(ms, start, end, path, model, samples=2, seed=4, refine=False, frames=90)
+    assert len(star[0]) == 90 and set(np.unique(star[0].actions)) <= {"sit", "lie", "stand", "walk", "squat"}
+
+
+def test_long_paths_are_chained(trained, motions):
+    model = load_checkpoint(trained[0], MotionModel).model
+    ms, start, end, path = _case(motions)
+    out = complete(ms, start, end, path, model, samples=2, seed=0, frames=2 * MAX_FRAMES + 30)
+    assert out[0].meta["pieces"] == 3 and len(out[0]) == 2 * MAX_FRAMES + 30
+    assert np.isfinite(out[1].rotations).all() and np.abs(np.diff(out[0].trans, axis=0)).max() < 0.3
+
+
+def test_postopt_matches_the_anchors(trained, motions):
+    model = load_checkpoint(trained[0], MotionModel).model
+    ms, start, end, path = _case(motions)
+    m = complete(ms, start, end, path, model, samples=1, seed=1, frames=120)[0]
+    out = postoptimise(m, ms.sdf, start, end)
+    skel = anny_body().skeleton()
+    j = joints_of(out, skel)
+    anchors = joints_of(replace(out, trans=np.stack([start.trans, end.trans]),
+                                rotations=np.stack([start.rotations, end.rotations]), actions=None), skel)
+    assert np.linalg.norm(j[[0, -1]] - anchors, axis=-1).max() < 0.02
+    assert len(out) == len(m) and np.isfinite(out.rotations).all()
