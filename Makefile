@@ -15,8 +15,9 @@ export OMP_WAIT_POLICY := PASSIVE
 
 .PHONY: run test bench setup system-packages
 
+# Without a display (the studio comes next): synthesise on the default scene into out/synth/.
 run: setup
-	$(VENV)/bin/scenemotion render --scene studio --out out/studio.png
+	$(VENV)/bin/scenemotion synth --actions sit,stand,walk,lie --samples 2 --out out/synth
 
 test: setup
 	$(PY) -m pytest -q

@@ -1,0 +1,116 @@
+"""`scenemotion synth`: K motions for an action sequence in a scene, exported with previews and provenance.
+
+Sample k takes alternative k at every stage (its own anchors, paths and body movement). Everything
+is computed before anything is written, so a user error (an unknown action, nowhere to sit, an
+unreachable pair of anchors) leaves the folder as it was; each sample's files are then written
+atomically, and `provenance.json` last.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+from core.errors import UserError
+from core.export.writer import FORMATS, export_motion
+from core.fileio import write_atomically
+from core.pipeline import Pipeline, Progress, Request, StageSettings
+from core.planning.constraints import Constraint
+from core.scene.scene import Scene
+
+PREVIEWS = ("png", "gif")
+
+
+@dataclass(frozen=True)
+class SynthResult:
+    out_dir: Path
+    files: list[Path]
+    seconds: dict[str, float]
+
+
+def avoid_constraint(spec: str, pipeline: Pipeline) -> Constraint:
+    """`--avoid`: an .npy boolean mask over the scene's floor grid, or rectangles 'x0,y0,x1,y1[;...]' in metres."""
+    grid = pipeline.planning.grid
+    if spec.endswith(".npy"):
+        try:
+            mask = np.load(spec).astype(bool)
+        except (OSError, ValueError) as e:
+            raise UserError(f"--avoid {spec}: cannot read the mask ({e}).") from None
+        if mask.shape != grid.shape:
+            raise UserError(f"--avoid {spec}: the mask is {mask.shape}, the scene's floor grid is {grid.shape}.")
+        return Constraint(mask, "avoid")
+    mask = np.zeros(grid.shape, bool)
+    centres = grid.centers()
+    for part in spec.split(";"):
+        try:
+            x0, y0, x1, y1 = (float(v) for v in part.split(","))
+        except ValueError:
+            raise UserError(f"--avoid {spec!r}: give a .npy mask or rectangles 'x0,y0,x1,y1;...' in metres.") from None
+        lo, hi = np.minimum([x0, y0], [x1, y1]), np.maximum([x0, y0], [x1, y1])
+        mask |= np.all((centres >= lo) & (centres <= hi), axis=-1)
+    return Constraint(mask, "avoid")
+
+
+def _sample_request(base: Request, k: int, n_actions: int) -> Request:
+    def pick(s: StageSettings, items: int) -> StageSettings:
+        return replace(s, choice=(k,) * items)
+
+    return replace(base, anchors=pick(base.anchors, n_actions), paths=pick(base.paths, n_actions - 1),
+                   motion=pick(base.motion, n_actions - 1))
+
+
+def synth(scene: Scene, actions: str, out_dir: str | Path, seed: int = 0, samples: int = 1, avoid: str | None = None,
+          optimise: bool = False, progress: Callable[[Progress], None] | None = None) -> SynthResult:
+    from app.render.motion_pictures import save_motion_picture
+
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UserError(f"--out {out_dir} exists and is not a folder.")
+    pipeline = Pipeline(scene, progress=progress)
+    constraints = (avoid_constraint(avoid, pipeline),) if avoid else ()
+    base = Request.of(actions, seed=seed, samples=samples, constraints=constraints, optimise_anchors=optimise,
+                      optimise_motion=optimise)
+    results = [pipeline.run(_sample_request(base, k, len(base.actions))) for k in range(samples)]
+    files: list[Path] = []
+    for k, r in enumerate(results):
+        stem = f"motion_{k:02d}"
+        files += export_motion(r.motion, out_dir, stem, FORMATS).files.values()
+        for ext in PREVIEWS:
+            path = out_dir / f"{stem}.{ext}"
+            save_motion_picture(r.motion, path, scene=scene, kind="trail")
+            files.append(path)
+    provenance = {
+        "scene": scene.source or scene.name, "actions": list(base.actions), "seed": seed, "samples": samples,
+        "avoid": avoid, "optimise": optimise, "models": _models(), "version": _version(),
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
+        "motions": [{"stem": f"motion_{k:02d}", "frames": len(r.motion), "seconds": r.seconds,
+                     "anchors": [{"action": a.choice.action, "xy": [float(v) for v in a.choice.xy],
+                                  "yaw": a.choice.yaw, "score": a.choice.score} for a in r.chosen_anchors],
+                     "path_lengths_m": [p.length for p in r.chosen_paths]} for k, r in enumerate(results)],
+        "command": " ".join(["scenemotion", *sys.argv[1:]]) if sys.argv and "scenemotion" in sys.argv[0] else None,
+    }
+    write_atomically({out_dir / "provenance.json": json.dumps(provenance, indent=1).encode()})
+    files.append(out_dir / "provenance.json")
+    return SynthResult(out_dir, files, results[0].seconds)
+
+
+def _models() -> dict:
+    from core.models.train import MANIFEST, MODELS
+
+    try:
+        entries = json.loads((MODELS / MANIFEST).read_text())["models"]
+    except (OSError, ValueError, KeyError):
+        return {}
+    return {name: {"sha256": e.get("sha256"), "command": e.get("command")} for name, e in entries.items()}
+
+
+def _version() -> str:
+    from core.models.train import package_version
+
+    return package_version()

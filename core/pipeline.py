@@ -1,0 +1,357 @@
+"""The whole method as one object: scene -> anchors -> paths -> motions -> one continuous motion.
+
+`Pipeline(scene).run(request)` computes what the request asks for and caches every stage's result
+under a key made of its own inputs and the keys of what it depends on, so a changed input (a seed,
+an anchor dragged, a mask painted, another alternative chosen) recomputes only the stages downstream
+of it; everything upstream is handed back bit-identical. Each stage holds K alternatives and a per-item
+choice among them (`StageSettings.choice`). Progress goes to a callback per unit of work and a
+`threading.Event` cancels a run between units. The CLI (`scenemotion synth`) and the studio both drive
+exactly this API and nothing else of the method.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+
+import numpy as np
+import torch
+
+from core.anchors.optimise import OptimiseConfig
+from core.anchors.placement import PlacementScene, score_at
+from core.anchors.stage import PlacedAnchor, parse_actions, place_anchors
+from core.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle, rotation_z
+from core.data.motion import FPS, Motion
+from core.errors import UserError
+from core.planning.constraints import Constraint
+from core.planning.planner import PlannedPath, PlanningScene, plan_paths
+from core.scene.scene import Scene
+
+STAGES = ("anchors", "paths", "motion")
+HOLD_SECONDS = 1.0  # a single action has no path: its motion holds the anchor pose this long
+SPOT_REACH = 1.0  # m from an anchor's standing spot to the walkable floor its paths start from
+
+
+class Cancelled(Exception):
+    """A run was cancelled through its event; nothing of the unfinished stage was cached."""
+
+
+@dataclass(frozen=True)
+class StageSettings:
+    seed: int = 0
+    samples: int = 1  # K alternatives computed and held
+    choice: tuple[int, ...] = ()  # per item (anchor / pair / segment), which alternative goes downstream; 0 if absent
+
+    def chosen(self, item: int) -> int:
+        k = self.choice[item] if item < len(self.choice) else 0
+        if not 0 <= k < self.samples:
+            raise UserError(f"alternative {k} was chosen for item {item}, but only {self.samples} are held.")
+        return k
+
+
+@dataclass(frozen=True)
+class AnchorEdit:
+    """The user moved anchor `index` to `xy` facing `yaw` (the pose stays)."""
+
+    index: int
+    xy: tuple[float, float]
+    yaw: float
+
+
+@dataclass(frozen=True)
+class Request:
+    actions: tuple[str, ...]
+    anchors: StageSettings = StageSettings()
+    paths: StageSettings = StageSettings()
+    motion: StageSettings = StageSettings()
+    edits: tuple[AnchorEdit, ...] = ()
+    constraints: tuple[Constraint, ...] = ()
+    refine_anchors: bool = True
+    optimise_anchors: bool = False
+    refine_paths: bool = True  # stage 3's PathRefiner (False: the planned path is the trajectory)
+    optimise_motion: bool = False
+
+    @classmethod
+    def of(cls, actions: str | tuple[str, ...], seed: int = 0, samples: int = 1, **kw) -> "Request":
+        """Every stage with the same seed and K, e.g. Request.of("lie,sit,stand", seed=3)."""
+        names = tuple(parse_actions(actions) if isinstance(actions, str) else actions)
+        s = StageSettings(seed, samples)
+        return cls(names, s, s, s, **kw)
+
+
+@dataclass(frozen=True)
+class Progress:
+    stage: str
+    done: int
+    total: int
+    note: str = ""
+
+
+@dataclass
+class Result:
+    anchors: list[list[PlacedAnchor]]  # [anchor][alternative]
+    chosen_anchors: list[PlacedAnchor]  # after the choice and the edits
+    anchor_valid: list[bool]  # False where an edit put an anchor somewhere its pose does not fit
+    paths: list[list[PlannedPath]]  # [pair][alternative]
+    chosen_paths: list[PlannedPath]
+    segments: list[list[Motion]]  # [segment][alternative]
+    motion: Motion  # the chosen segments joined
+    seconds: dict[str, float] = field(default_factory=dict)  # per stage, 0 where the cache answered
+    recomputed: tuple[str, ...] = ()
+
+
+@dataclass
+class Models:
+    """The trained checkpoints, loaded on first use (a missing one is a UserError saying how to train it)."""
+
+    @cached_property
+    def pose(self):
+        from core.anchors.pose_cvae import load_pose_cvae
+
+        return load_pose_cvae()
+
+    @cached_property
+    def refiner(self):
+        from core.anchors.refiner import load_refiner
+
+        return load_refiner()
+
+    @cached_property
+    def mapper(self):
+        from core.planning.mapper import load_mapper
+
+        return load_mapper()
+
+    @cached_property
+    def motion(self):
+        from core.motion.training import load_motion_model
+
+        return load_motion_model()
+
+
+class _Cache:
+    """Stage results by key, the last few per stage (an undo goes back to a cached result)."""
+
+    def __init__(self, per_stage: int = 8) -> None:
+        self.per_stage = per_stage
+        self.stages: dict[str, OrderedDict] = {s: OrderedDict() for s in STAGES}
+
+    def get(self, stage: str, key: Hashable):
+        entries = self.stages[stage]
+        if key in entries:
+            entries.move_to_end(key)
+        return entries.get(key)
+
+    def put(self, stage: str, key: Hashable, value) -> None:
+        entries = self.stages[stage]
+        entries[key] = value
+        while len(entries) > self.per_stage:
+            entries.popitem(last=False)
+
+
+def _digest(constraints: tuple[Constraint, ...]) -> str:
+    h = hashlib.sha256()
+    for c in constraints:
+        h.update(c.mode.encode())
+        h.update(np.packbits(np.asarray(c.mask, bool)).tobytes())
+        h.update(str(np.shape(c.mask)).encode())
+    return h.hexdigest()
+
+
+def world_pose(anchor: PlacedAnchor):
+    """The anchor as stage 3 reads it: action, world pelvis and axis-angle rotations, root turned by yaw."""
+    from core.motion.encoding import PoseAnchor
+
+    body, c = anchor.body, anchor.choice
+    rot = np.array(body.pose.rotations, np.float64)
+    root = rotation_z(torch.tensor(c.yaw, dtype=torch.float64)) @ torch.from_numpy(rot[0])
+    aa = matrix_to_axis_angle(torch.from_numpy(rot)).numpy()
+    aa[0] = matrix_to_axis_angle(root).numpy()
+    z = body.support_height + body.pose.pelvis_height + c.z
+    return PoseAnchor(c.action, np.array([c.xy[0], c.xy[1], z]), aa)
+
+
+def standing_spot(ps: PlanningScene, anchor: PlacedAnchor) -> np.ndarray:
+    """Where a path to or from this anchor meets the floor: the pelvis for floor actions, else the
+    walkable cell nearest to the point in front of a seat (beside a bed)."""
+    c = anchor.choice
+    if anchor.body.support_height <= 0.02:
+        return np.asarray(c.xy, float)
+    front = np.asarray(c.xy) + 0.35 * np.array([np.cos(c.yaw), np.sin(c.yaw)])
+    cells = np.argwhere(ps.walkable)
+    if not len(cells):
+        raise UserError("the scene has no walkable floor to walk on.")
+    centres = ps.grid.center_of(cells)
+    return centres[int(np.argmin(np.linalg.norm(centres - front, axis=1)))]
+
+
+class Pipeline:
+    def __init__(self, scene: Scene, models: Models | None = None,
+                 progress: Callable[[Progress], None] | None = None) -> None:
+        self.scene, self.models, self.progress = scene, models or Models(), progress
+        self.cache = _Cache()
+
+    @cached_property
+    def placement(self) -> PlacementScene:
+        return PlacementScene.build(self.scene)
+
+    @cached_property
+    def planning(self) -> PlanningScene:
+        return PlanningScene.build(self.scene)
+
+    @cached_property
+    def mapper_scene(self):
+        from core.planning.mapper import MapperScene
+
+        return MapperScene.build(self.planning.walkable, self.planning.grid)
+
+    @cached_property
+    def motion_scene(self):
+        from core.motion.complete import MotionScene
+
+        return MotionScene(self.scene, self.placement.sdf)
+
+    def anchor_fit(self, anchor: PlacedAnchor, xy: tuple[float, float], yaw: float) -> float:
+        """The placement score of `anchor`'s pose moved to xy, yaw (NaN: it does not fit there), for
+        live feedback while an anchor is dragged."""
+        score, _ = score_at(self.placement, anchor.body, torch.tensor([xy], dtype=torch.float32),
+                            torch.tensor([yaw], dtype=torch.float32))
+        return float(score[0])
+
+    # --- the run ---------------------------------------------------------------------------------
+
+    def run(self, request: Request, cancel: threading.Event | None = None) -> Result:
+        if not request.actions:
+            raise UserError("give at least one action.")
+        seconds: dict[str, float] = {}
+        recomputed: list[str] = []
+
+        def stage(name: str, key: Hashable, compute: Callable[[], object]):
+            got = self.cache.get(name, key)
+            t0 = time.perf_counter()
+            if got is None:
+                got = compute()
+                self.cache.put(name, key, got)
+                recomputed.append(name)
+            seconds[name] = time.perf_counter() - t0
+            return got
+
+        check = (lambda: cancel is not None and cancel.is_set())
+        a_key = ("anchors", request.actions, request.anchors.seed, request.anchors.samples, request.refine_anchors,
+                 request.optimise_anchors)
+        alternatives = stage("anchors", a_key, lambda: self._anchors(request, check))
+        chosen, valid = self._chosen_anchors(request, alternatives)
+        spots = [standing_spot(self.planning, a) for a in chosen]
+        p_key = (a_key, request.anchors.choice, request.edits, _digest(request.constraints), request.paths.seed,
+                 request.paths.samples)
+        paths = stage("paths", p_key, lambda: self._paths(request, spots, check))
+        chosen_paths = [alts[request.paths.chosen(i)] for i, alts in enumerate(paths)]
+        m_key = (p_key, request.paths.choice, request.motion.seed, request.motion.samples, request.refine_paths,
+                 request.optimise_motion)
+        segments = stage("motion", m_key, lambda: self._motions(request, chosen, chosen_paths, check))
+        motion = self._joined(request, chosen, segments)
+        return Result(alternatives, chosen, valid, paths, chosen_paths, segments, motion, seconds, tuple(recomputed))
+
+    def _report(self, stage: str, done: int, total: int, note: str = "") -> None:
+        if self.progress:
+            self.progress(Progress(stage, done, total, note))
+
+    def _guard(self, check: Callable[[], bool]) -> None:
+        if check():
+            raise Cancelled()
+
+    # --- stage 1 ---------------------------------------------------------------------------------
+
+    def _anchors(self, request: Request, check) -> list[list[PlacedAnchor]]:
+        s = request.anchors
+        sets = []
+        for k in range(s.samples):
+            self._guard(check)
+            self._report("anchors", k, s.samples, f"alternative {k + 1} of {s.samples}")
+            sets.append(place_anchors(self.placement, list(request.actions), self.models.pose, s.seed + k,
+                                      refiner=self.models.refiner if request.refine_anchors else None,
+                                      optimise=OptimiseConfig() if request.optimise_anchors else None))
+        self._report("anchors", s.samples, s.samples)
+        return [list(per_anchor) for per_anchor in zip(*sets)]
+
+    def _chosen_anchors(self, request: Request, alternatives) -> tuple[list[PlacedAnchor], list[bool]]:
+        chosen = [alts[request.anchors.chosen(i)] for i, alts in enumerate(alternatives)]
+        valid = [True] * len(chosen)
+        for e in request.edits:
+            if not 0 <= e.index < len(chosen):
+                raise UserError(f"anchor {e.index} was moved, but there are {len(chosen)} anchors.")
+            a = chosen[e.index]
+            score, z = score_at(self.placement, a.body, torch.tensor([e.xy], dtype=torch.float32),
+                                torch.tensor([e.yaw], dtype=torch.float32))
+            valid[e.index] = bool(np.isfinite(score[0]))
+            rest = float(z[0]) if valid[e.index] else a.choice.z  # an unfitting spot keeps the old resting height
+            choice = replace(a.choice, xy=np.asarray(e.xy, float), yaw=float(e.yaw), z=rest,
+                             cell=tuple(int(v) for v in self.placement.grid.cell_of(np.asarray(e.xy))),
+                             score=float(score[0]))
+            chosen[e.index] = PlacedAnchor(choice, a.body, ())
+        return chosen, valid
+
+    # --- stage 2 ---------------------------------------------------------------------------------
+
+    def _paths(self, request: Request, spots: list[np.ndarray], check) -> list[list[PlannedPath]]:
+        from core.planning.mapper import sample_maps
+        from core.planning.planner import snap
+
+        s, mapper, out = request.paths, self.models.mapper, []
+        for i in range(len(spots) - 1):
+            self._guard(check)
+            self._report("paths", i, len(spots) - 1, f"anchor {i + 1} -> {i + 2}")
+            a, b = (snap(self.planning, p, radius=SPOT_REACH, what=f"anchor {k + 1}'s standing spot")
+                    for k, p in ((i, spots[i]), (i + 1, spots[i + 1])))
+            maps = sample_maps(mapper, self.mapper_scene, a, b, s.samples, torch.Generator().manual_seed(s.seed + i))
+            ends = self.planning.grid.center_of(np.array([a, b]))
+            out.append(plan_paths(self.planning, ends[0], ends[1], list(maps), mapper.config.weight,
+                                  request.constraints))
+        self._report("paths", len(spots) - 1, len(spots) - 1)
+        return out
+
+    # --- stage 3 ---------------------------------------------------------------------------------
+
+    def _motions(self, request: Request, anchors: list[PlacedAnchor], paths: list[PlannedPath],
+                 check) -> list[list[Motion]]:
+        from core.motion.complete import complete
+        from core.motion.postopt import postoptimise
+
+        s, out = request.motion, []
+        poses = [world_pose(a) for a in anchors]
+        for i, path in enumerate(paths):
+            self._guard(check)
+            self._report("motion", i, len(paths), f"segment {i + 1} of {len(paths)}")
+            motions = complete(self.motion_scene, poses[i], poses[i + 1], path.points, self.models.motion,
+                               samples=s.samples, seed=s.seed + i, refine=request.refine_paths)
+            if request.optimise_motion:
+                motions = [postoptimise(m, self.placement.sdf, poses[i], poses[i + 1]) for m in motions]
+            out.append(motions)
+        self._report("motion", len(paths), len(paths))
+        return out
+
+    def _joined(self, request: Request, anchors: list[PlacedAnchor], segments: list[list[Motion]]) -> Motion:
+        """The chosen segments as one motion; consecutive segments share their boundary frame."""
+        if not segments:
+            p = world_pose(anchors[0])
+            n = int(HOLD_SECONDS * FPS)
+            m = Motion(np.repeat(p.trans[None], n, 0), np.repeat(p.rotations[None], n, 0), FPS)
+            m.actions = np.array([p.action] * n)
+            return m
+        parts = [alts[request.motion.chosen(i)] for i, alts in enumerate(segments)]
+        trans = np.concatenate([parts[0].trans] + [p.trans[1:] for p in parts[1:]])
+        rot = np.concatenate([parts[0].rotations] + [p.rotations[1:] for p in parts[1:]])
+        m = Motion(trans, rot, FPS)
+        if all(p.actions is not None for p in parts):
+            m.actions = np.concatenate([parts[0].actions] + [p.actions[1:] for p in parts[1:]])
+        m.meta = {"generator": "core.pipeline", "actions": list(request.actions), "segments": len(parts)}
+        return m
+
+
+__all__ = ["AnchorEdit", "Cancelled", "Models", "Pipeline", "Progress", "Request", "Result", "StageSettings",
+           "axis_angle_to_matrix"]

@@ -1,0 +1,57 @@
+"""`scenemotion synth`: K motions exported with previews and provenance; bad input leaves the folder untouched."""
+
+import json
+
+import numpy as np
+import pytest
+
+from app.cli import main
+from core.data.motion import load_motion
+from core.export.amass import load_amass
+
+
+@pytest.fixture(scope="module")
+def synthesised(tmp_path_factory):
+    out = tmp_path_factory.mktemp("synth") / "two"
+    code = main(["synth", "--scene", "studio", "--actions", "sit,stand", "--samples", "2", "--seed", "3",
+                 "--out", str(out)])
+    return code, out
+
+
+def test_synth_writes_every_format_for_every_sample(synthesised):
+    code, out = synthesised
+    assert code == 0
+    for k in range(2):
+        for ext in ("npz", "bvh", "glb", "png", "gif"):
+            assert (out / f"motion_{k:02d}.{ext}").stat().st_size > 0
+    prov = json.loads((out / "provenance.json").read_text())
+    assert prov["actions"] == ["sit", "stand"] and prov["samples"] == 2 and len(prov["motions"]) == 2
+    assert "pose_cvae.pt" in prov["models"]
+
+
+def test_the_samples_differ_and_reimport(synthesised):
+    _, out = synthesised
+    a, b = (load_amass(out / f"motion_{k:02d}.npz") for k in range(2))
+    assert np.isfinite(a.trans).all() and a.rotations.shape[1:] == (22, 3)
+    assert not np.allclose(a.trans[0], b.trans[0])  # their own anchors
+    assert len(load_motion(out / "motion_00.npz")) == len(a)
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["--actions", "sit,dance"], "give a comma-separated list"),
+    (["--actions", "sit", "--samples", "0"], "at least 1"),
+    (["--actions", "sit,stand", "--avoid", "1,2,3"], "rectangles"),
+])
+def test_bad_input_is_one_sentence_and_writes_nothing(capsys, tmp_path, argv, says):
+    out = tmp_path / "nothing"
+    code = main(["synth", "--scene", "studio", *argv, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and says in err and "Traceback" not in err
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_an_out_that_is_a_file_is_refused(capsys, tmp_path):
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert main(["synth", "--scene", "studio", "--actions", "sit", "--out", str(f)]) == 2
+    assert "not a folder" in capsys.readouterr().err

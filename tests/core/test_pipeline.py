@@ -1,0 +1,105 @@
+"""core.pipeline: each stage recomputes only when its own inputs change; everything upstream stays bit-identical."""
+
+import threading
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from core.errors import UserError
+from core.pipeline import AnchorEdit, Cancelled, Pipeline, Request
+from core.planning.constraints import Constraint
+from core.scene.builtin import resolve_scene
+
+
+@pytest.fixture(scope="module")
+def run():
+    seen = []
+    pipe = Pipeline(resolve_scene("studio"), progress=seen.append)
+    req = Request.of("sit,stand", seed=2, samples=2)
+    return pipe, req, pipe.run(req), seen
+
+
+def _same_anchors(a, b) -> bool:
+    return all(np.array_equal(x.choice.xy, y.choice.xy) and x.choice.yaw == y.choice.yaw and x.body is y.body
+               for x, y in zip(a.chosen_anchors, b.chosen_anchors))
+
+
+def _same_paths(a, b) -> bool:
+    return all(np.array_equal(x.points, y.points) for x, y in zip(a.chosen_paths, b.chosen_paths))
+
+
+def test_a_run_holds_k_alternatives_per_stage_and_one_motion(run):
+    _, req, r, seen = run
+    assert len(r.anchors) == 2 and all(len(a) == 2 for a in r.anchors)
+    assert len(r.paths) == 1 and len(r.paths[0]) == 2 and len(r.segments[0]) == 2
+    assert len(r.motion) == len(r.segments[0][0]) and np.isfinite(r.motion.trans).all()
+    assert set(r.recomputed) == {"anchors", "paths", "motion"}
+    assert {p.stage for p in seen} == {"anchors", "paths", "motion"}
+
+
+def test_resampling_stage_2_keeps_the_anchors_bit_identical(run):
+    pipe, req, r, _ = run
+    r2 = pipe.run(replace(req, paths=replace(req.paths, seed=9)))
+    assert r2.recomputed == ("paths", "motion") and _same_anchors(r, r2)
+    assert not _same_paths(r, r2)
+
+
+def test_resampling_stage_3_keeps_anchors_and_paths_bit_identical(run):
+    pipe, req, r, _ = run
+    r3 = pipe.run(replace(req, motion=replace(req.motion, seed=9)))
+    assert r3.recomputed == ("motion",) and _same_anchors(r, r3) and _same_paths(r, r3)
+    assert not np.array_equal(r.motion.rotations, r3.motion.rotations)
+
+
+def test_choosing_another_alternative_recomputes_nothing_upstream(run):
+    pipe, req, r, _ = run
+    again = pipe.run(req)
+    assert again.recomputed == () and _same_paths(r, again)
+    other = pipe.run(replace(req, motion=replace(req.motion, choice=(1,))))
+    assert other.recomputed == ()
+    assert not np.array_equal(other.motion.trans, r.motion.trans)
+
+
+def test_moving_an_anchor_replans_downstream_and_says_whether_it_fits(run):
+    pipe, req, r, _ = run
+    stand = r.chosen_anchors[1].choice
+    moved = pipe.run(replace(req, edits=(AnchorEdit(1, (float(stand.xy[0]) + 0.3, float(stand.xy[1])), stand.yaw),)))
+    assert moved.recomputed == ("paths", "motion")
+    assert np.allclose(moved.chosen_anchors[1].choice.xy, stand.xy + [0.3, 0.0])
+    assert np.array_equal(moved.chosen_anchors[0].choice.xy, r.chosen_anchors[0].choice.xy)
+    assert moved.anchor_valid == [True, True]
+    table = next(o for o in pipe.scene.objects if o.label == 5)  # a table: no one stands inside it
+    inside = tuple(float(v) for v in table.center[:2])
+    assert np.isnan(pipe.anchor_fit(r.chosen_anchors[1], inside, 0.0))
+    assert np.isfinite(pipe.anchor_fit(r.chosen_anchors[1], tuple(stand.xy), stand.yaw))
+    assert pipe.run(replace(req, edits=(AnchorEdit(1, inside, 0.0),))).anchor_valid == [True, False]
+
+
+def test_an_avoid_mask_replans_paths_only(run):
+    pipe, req, r, _ = run
+    mask = np.zeros(pipe.planning.grid.shape, bool)
+    mask[:3] = True
+    r2 = pipe.run(replace(req, constraints=(Constraint(mask, "avoid"),)))
+    assert r2.recomputed == ("paths", "motion") and _same_anchors(r, r2)
+
+
+def test_a_cancelled_run_raises_and_leaves_the_cache_usable(run):
+    pipe, req, r, _ = run
+    stop = threading.Event()
+    stop.set()
+    with pytest.raises(Cancelled):
+        pipe.run(replace(req, motion=replace(req.motion, seed=123)), cancel=stop)
+    assert pipe.run(req).recomputed == ()
+
+
+def test_a_choice_beyond_the_held_alternatives_is_one_sentence(run):
+    pipe, req, _, _ = run
+    with pytest.raises(UserError, match="only 2 are held"):
+        pipe.run(replace(req, paths=replace(req.paths, choice=(5,))))
+
+
+def test_one_action_is_a_held_pose():
+    r = Pipeline(resolve_scene("studio")).run(Request.of("stand", seed=0))
+    assert r.paths == [] and len(r.motion) == 30
+    assert np.allclose(r.motion.trans, r.motion.trans[0])
