@@ -43,6 +43,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 from scipy import ndimage
 from scipy.interpolate import splev, splprep
 from scipy.sparse import csr_matrix
@@ -420,28 +421,82 @@ class RouteContext:
                    config or RouteConfig(), queries, floorless, body or HumanCylinder())
 
 
-def _line_of_sight(ctx: RouteContext, p: np.ndarray, targets: np.ndarray, floors: np.ndarray) -> np.ndarray:
-    """(T,) bool: the segment p -> targets[t], sampled every 1/8 cell, stays on walkable cells
-    with an interpolated margin >= floors[t]."""
-    step = ctx.grid.cell / 8
-    d = np.linalg.norm(targets - p, axis=1)
-    n = np.maximum(np.ceil(d / step).astype(np.int64), 1) + 1
-    seg = np.repeat(np.arange(len(targets)), n)
-    start = np.cumsum(n) - n
-    u = (np.arange(n.sum()) - start[seg]) / (n[seg] - 1)
-    pts = p + (targets[seg] - p) * u[:, None]
-    ok = in_walkable(ctx.mask, ctx.grid, pts) & (clearance_at(ctx.clear, ctx.grid, pts) >= floors[seg])
-    return np.logical_and.reduceat(ok, start)
+@njit(cache=True, inline="always")
+def _margin(mask: np.ndarray, clear: np.ndarray, origin: np.ndarray, cell: float, x: float, y: float) -> float:
+    """`clearance_at` of one point, or -inf where `in_walkable` says it is off the walkable cells
+    (the same arithmetic, so a compiled pull makes the same choices as the array code)."""
+    rows, cols = mask.shape
+    fr, fc = (y - origin[1]) / cell, (x - origin[0]) / cell
+    i, j = int(np.floor(fr)), int(np.floor(fc))
+    if i < 0 or i >= rows or j < 0 or j >= cols or not mask[i, j]:
+        return -np.inf
+    r, c = fr - 0.5, fc - 0.5
+    if r < 0.0 or r > rows - 1 or c < 0.0 or c > cols - 1:  # map_coordinates' mode="constant": 0 off the centres
+        return 0.0
+    i0, j0 = int(np.floor(r)), int(np.floor(c))
+    i1, j1 = min(i0 + 1, rows - 1), min(j0 + 1, cols - 1)
+    tr, tc = r - i0, c - j0
+    # scipy's order of operations, bit for bit: the margin is compared with floors that are often
+    # exactly a cell's own margin, so a different rounding would flip ties
+    return (0.0 + clear[i0, j0] * (1.0 - tr) * (1.0 - tc) + clear[i0, j1] * (1.0 - tr) * tc
+            + clear[i1, j0] * tr * (1.0 - tc) + clear[i1, j1] * tr * tc)
 
 
-def _deviation(pts: np.ndarray, i: int) -> np.ndarray:
-    """(M-i-1,) for each j > i: the largest distance from raw points i+1..j-1 to segment i -> j."""
-    a, b = pts[i], pts[i + 1:]
-    ab = b - a
-    t = np.einsum("kd,jd->jk", b - a, ab) / np.maximum(np.einsum("jd,jd->j", ab, ab), 1e-12)[:, None]
-    d = np.linalg.norm(a + np.clip(t, 0.0, 1.0)[..., None] * ab[:, None, :] - b[None, :, :], axis=-1)
-    before = np.arange(len(b))[None, :] < np.arange(len(b))[:, None]  # k < j
-    return np.where(before, d, 0.0).max(axis=1)
+@njit(cache=True, inline="always")
+def _sight(mask: np.ndarray, clear: np.ndarray, origin: np.ndarray, cell: float, p: np.ndarray, q: np.ndarray,
+           floor: float) -> bool:
+    """The segment p -> q, sampled every 1/8 cell (ends included), stays on walkable cells with an
+    interpolated margin >= floor."""
+    dx, dy = q[0] - p[0], q[1] - p[1]
+    n = max(int(np.ceil(np.sqrt(dx * dx + dy * dy) / (cell / 8))), 1) + 1
+    for k in range(n):
+        u = k / (n - 1)
+        if not _margin(mask, clear, origin, cell, p[0] + dx * u, p[1] + dy * u) >= floor:
+            return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def _within(pts: np.ndarray, i: int, j: int, limit: float) -> bool:
+    """Every point strictly between i and j lies within `limit` of the segment i -> j."""
+    ax, ay = pts[i, 0], pts[i, 1]
+    abx, aby = pts[j, 0] - ax, pts[j, 1] - ay
+    den = max(abx * abx + aby * aby, 1e-12)
+    for k in range(i + 1, j):
+        t = min(max(((pts[k, 0] - ax) * abx + (pts[k, 1] - ay) * aby) / den, 0.0), 1.0)
+        ex, ey = ax + t * abx - pts[k, 0], ay + t * aby - pts[k, 1]
+        if np.sqrt(ex * ex + ey * ey) > limit:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _pull_indices(pts: np.ndarray, raw_clear: np.ndarray, clear_cap: float, tolerance: float, max_deviation: float,
+                  mask: np.ndarray, clear: np.ndarray, origin: np.ndarray, cell: float) -> np.ndarray:
+    """Indices of `_pull`'s corners: from each corner i, the farthest j > i + 1 whose shortcut passes
+    `_within` max_deviation and `_sight` at floor min(clear_cap, raw_clear[i..j]) - tolerance, else i + 1.
+    Scanning j downwards from the end stops at the first success, so a corner costs as many checks as
+    there are rejected farther ends, each stopping at its first bad sample."""
+    n = len(pts)
+    out = np.empty(n, np.int64)
+    out[0], count, i = 0, 1, 0
+    floors = np.empty(n)
+    check_deviation = np.isfinite(max_deviation)
+    while i < n - 1:
+        low = min(clear_cap, raw_clear[i])
+        for j in range(i + 1, n):
+            low = min(low, raw_clear[j])
+            floors[j] = low - tolerance
+        nxt = i + 1
+        for j in range(n - 1, i + 1, -1):
+            if (not check_deviation or _within(pts, i, j, max_deviation)) and \
+                    _sight(mask, clear, origin, cell, pts[i], pts[j], floors[j]):
+                nxt = j
+                break
+        out[count] = nxt
+        count += 1
+        i = nxt
+    return out[:count]
 
 
 def string_pull(ctx: RouteContext, cells: np.ndarray, clear_cap: float = 0.0, tolerance: float = 0.0,
@@ -474,17 +529,10 @@ def taut_polyline(ctx: RouteContext, points: np.ndarray, passes: int = 3) -> np.
 
 def _pull(ctx: RouteContext, pts: np.ndarray, raw_clear: np.ndarray, clear_cap: float, tolerance: float,
           max_deviation: float) -> np.ndarray:
-    out, i = [0], 0
-    while i < len(pts) - 1:
-        floors = np.minimum(np.minimum.accumulate(raw_clear[i + 1:]), min(clear_cap, raw_clear[i])) - tolerance
-        cand = np.arange(1, len(pts) - i)  # offsets j - i of the candidate shortcut ends
-        if np.isfinite(max_deviation):
-            cand = cand[_deviation(pts, i) <= max_deviation]
-        cand = cand[cand > 1]  # the next point is always reachable
-        ok = _line_of_sight(ctx, pts[i], pts[i + cand], floors[cand - 1]) if len(cand) else cand.astype(bool)
-        i = i + (int(cand[ok][-1]) if ok.any() else 1)
-        out.append(i)
-    return pts[out]
+    idx = _pull_indices(np.ascontiguousarray(pts, np.float64), np.ascontiguousarray(raw_clear, np.float64),
+                        float(clear_cap), float(tolerance), float(max_deviation), ctx.mask, ctx.clear,
+                        np.asarray(ctx.grid.origin, np.float64), float(ctx.grid.cell))
+    return pts[idx]
 
 
 def _valid(ctx: RouteContext, points: np.ndarray, floor: float) -> bool:

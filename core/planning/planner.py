@@ -1,10 +1,11 @@
 """Stage-2 path queries in a scene: snap the ends, apply constraints, A*, smooth (DESIGN.md §6).
 
 `PlanningScene.build` does the per-scene work once (walkability for the human cylinder, the
-clearance field the smoothing reads); `plan_path` / `plan_paths` then answer queries on it. The
-smoothing is the training data's own (core.data.paths.natural_polyline: string-pull, then a
-smoothing spline checked against the walkable cells), so planned paths and the human-like paths the
-mapper learns from are made natural the same way.
+clearance field the smoothing reads, the scene's distance queries); `plan_path` / `plan_paths` then
+answer queries on it. The smoothing is the training data's own (core.data.paths.natural_polyline:
+string-pull, then a smoothing spline checked against the walkable cells), so planned paths and the
+human-like paths the mapper learns from are made natural the same way; each smoothed path is then
+checked against the scene itself for the body cylinder, as the training routes are.
 """
 
 from __future__ import annotations
@@ -14,8 +15,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from core.data.paths import RouteConfig, RouteContext, distance_field, in_walkable, natural_polyline, polyline_length, \
-    resample
+from core.data.paths import CYLINDER_TOLERANCE, RouteConfig, RouteContext, cylinder_clearance, distance_field, \
+    floorless_queries, in_walkable, natural_polyline, polyline_length, resample
 from core.errors import UserError
 from core.planning.astar import Unreachable, astar
 from core.planning.constraints import Constraint, apply_constraints, avoid_weight, union
@@ -49,13 +50,15 @@ class PlanningScene:
     queries: SceneQueries
     body: HumanCylinder
     smoothing: RouteContext  # the walkable mask's clearance field and smoothing settings
+    floorless: SceneQueries  # the scene without its floor: what the walking body must keep clear of
 
     @classmethod
     def build(cls, scene: Scene, cell: float = 0.1, body: HumanCylinder = HumanCylinder()) -> "PlanningScene":
         q = SceneQueries(scene)
         grid = FloorGrid.for_scene(scene, cell)
         mask = walkable(q, grid, body)
-        return cls(scene, grid, mask, q, body, RouteContext.build(mask, grid, RouteConfig(), body=body))
+        return cls(scene, grid, mask, q, body, RouteContext.build(mask, grid, RouteConfig(), body=body),
+                   floorless_queries(scene))
 
 
 @dataclass(frozen=True)
@@ -156,19 +159,29 @@ def _unreachable(ps: PlanningScene, walk: np.ndarray, blocked: np.ndarray, start
 
 def _smooth(ps: PlanningScene, walk: np.ndarray, avoid: np.ndarray, cells: np.ndarray, spacing: float) -> np.ndarray:
     """The grid path as a natural polyline that stays on the cells the search could use (and off
-    avoided cells the path itself kept off)."""
+    avoided cells the path itself kept off) and keeps the body cylinder off the scene."""
     ctx = ps.smoothing
     keep = walk & ~(avoid & ~_on(cells, walk.shape))
     if not np.array_equal(keep, ctx.mask):
         ctx = replace(ctx, mask=keep, clear=distance_field(keep, ps.grid))
     if spacing != ctx.config.spacing:
         ctx = replace(ctx, config=replace(ctx.config, spacing=spacing))
-    points, _ = natural_polyline(ctx, cells, PULL_CLEARANCE, PULL_DEVIATION)
-    # natural_polyline's string-pulled fallback is checked every 1/8 cell only, so a point between two
-    # checks could clip a corner; the cell path itself always fits.
-    if not in_walkable(keep, ps.grid, points).all():
-        points = resample(ps.grid.center_of(cells), spacing)
-    return points
+    # The spline may cut clear_tolerance below the path's own margin; on a path squeezed through a
+    # one-cell gap (strong noise does that) that can bring the body onto furniture, so the second try
+    # keeps the path's margin. natural_polyline's string-pulled fallback is checked every 1/8 cell
+    # only, so a point between two checks could also clip a corner. The cell path itself always fits.
+    for tolerance in (ctx.config.clear_tolerance, 0.0):
+        attempt = replace(ctx, config=replace(ctx.config, clear_tolerance=tolerance))
+        points, _ = natural_polyline(attempt, cells, PULL_CLEARANCE, PULL_DEVIATION)
+        if in_walkable(keep, ps.grid, points).all() and _body_fits(ps, points):
+            return points
+    return resample(ps.grid.center_of(cells), spacing)
+
+
+def _body_fits(ps: PlanningScene, points: np.ndarray) -> bool:
+    """The body cylinder keeps off the scene along `points` (the test Table 2 counts collisions by)."""
+    return bool(cylinder_clearance(ps.queries, ps.floorless, points, ps.body).min()
+                >= ps.body.radius - CYLINDER_TOLERANCE)
 
 
 def _on(cells: np.ndarray, shape: tuple[int, int]) -> np.ndarray:

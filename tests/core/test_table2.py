@@ -38,3 +38,19 @@ def test_same_seed_same_table(table):
     assert again.rows.keys() == table.rows.keys()
     for row in table.rows:  # NaN (the human row's own human distance) equals NaN here
         np.testing.assert_array_equal(again.rows[row], table.rows[row])
+
+
+def test_noise_sweep_runs_on_train_rooms_only():
+    from core.planning.evaluate import noise_sweep
+
+    sweep = noise_sweep(weights=(2.0, 32.0), rooms=1, samples=4)
+    assert {"Random Noise (w = 2)", "Random Noise (w = 32)", "Neural Mapper"} <= set(sweep.rows)
+    assert all(sweep.value(row, "collisions") == 0 for row in sweep.rows)
+    assert sweep.setup["weights"] == [2.0, 32.0]
+
+
+def test_noise_baselines_plan_at_the_noise_weight(table):
+    from core.planning.evaluate import NOISE_WEIGHT
+
+    assert table.setup["methods"]["Random Noise"]["weight"] == NOISE_WEIGHT
+    assert table.setup["methods"]["Neural Mapper"]["weight"] == table.setup["weight"]
