@@ -22,6 +22,7 @@ class BenchResult:
     ms: float
     budget_ms: float | None
     baselines: dict[str, float] = field(default_factory=dict)
+    parts: dict[str, float] = field(default_factory=dict)  # ms of the pieces inside `ms` (not baselines)
 
 
 def _ms(fn: Callable[[], object], repeat: int) -> float:
@@ -95,7 +96,7 @@ def bench_anny(repeat: int) -> BenchResult:
 
 BENCHMARKS = (bench_sdf, bench_walkability, bench_anny)
 # Each stage keeps its benchmarks beside the others in a module of its own exposing BENCHMARKS.
-STAGE_MODULES = ("app.bench_anchors", "app.bench_paths", "app.bench_mapper", "app.bench_motion")
+STAGE_MODULES = ("app.bench_anchors", "app.bench_paths", "app.bench_mapper", "app.bench_motion", "app.bench_pipeline")
 
 
 def all_benchmarks() -> list[Callable[[int], BenchResult]]:

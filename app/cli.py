@@ -115,7 +115,8 @@ def cmd_synth(args: argparse.Namespace) -> None:
     if sys.stderr.isatty():
         def bar(p) -> None:
             filled = int(20 * p.done / max(p.total, 1))
-            print(f"\r{p.stage:<8}[{'#' * filled}{'.' * (20 - filled)}] {p.note:<30}", end="", file=sys.stderr, flush=True)
+            line = f"\r{p.stage:<8}[{'#' * filled}{'.' * (20 - filled)}] {p.note:<30}"
+            print(line, end="", file=sys.stderr, flush=True)
     result = synth(scene, args.actions, args.out, args.seed, args.samples, args.avoid, args.optimise, bar)
     if bar:
         print(file=sys.stderr)
@@ -297,6 +298,9 @@ def cmd_bench(args: argparse.Namespace) -> None:
     for r in report["results"]:
         budget = f"{r['budget_ms']:.0f}" if r["budget_ms"] is not None else "-"
         base = ", ".join(f"{k} {v:.1f} ({v / r['ms']:.1f}x)" for k, v in r["baselines"].items())
+        if r.get("parts"):
+            parts = ", ".join(f"{k} {v:.1f}" for k, v in r["parts"].items())
+            base = (base + "; " if base else "") + "of which " + parts
         print(f"{r['name']:<34}{r['ms']:>9.1f}{budget:>9}  {base}")
 
 

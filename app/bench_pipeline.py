@@ -1,0 +1,46 @@
+"""End-to-end benchmarks: one 3-action synthesis on the default scene, and the cost of starting up."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+from app.bench import BenchResult, _ms
+
+
+def bench_synth(repeat: int) -> BenchResult:
+    from core.pipeline import Pipeline, Request
+    from core.scene.builtin import DEFAULT_SCENE, resolve_scene
+
+    pipe = Pipeline(resolve_scene(DEFAULT_SCENE))
+    pipe.run(Request.of("sit,stand,lie", seed=0))  # loads the models and builds the scene's grids and fields
+    seeds = iter(range(1, 10_000))
+    stages: dict[str, list[float]] = {}
+
+    def once() -> None:
+        r = pipe.run(Request.of("sit,stand,lie", seed=next(seeds)))
+        for k, v in r.seconds.items():
+            stages.setdefault(k, []).append(v * 1e3)
+
+    ms = _ms(once, repeat)
+    return BenchResult("synth_3_actions_models_loaded", ms, 1000.0,
+                       parts={k: sorted(v)[len(v) // 2] for k, v in stages.items()})
+
+
+def bench_start(repeat: int) -> BenchResult:
+    """Process start to a loaded pipeline: interpreter, imports, checkpoints."""
+    code = ("from core.pipeline import Pipeline, Models; m = Models(); "
+            "[getattr(m, k) for k in ('pose', 'refiner', 'mapper', 'motion')]")
+
+    def start(snippet: str) -> None:
+        subprocess.run([sys.executable, "-c", snippet], check=True, capture_output=True)
+
+    t = time.perf_counter()
+    start(code)
+    first = (time.perf_counter() - t) * 1e3
+    return BenchResult("process_start_to_models_loaded", _ms(lambda: start(code), max(1, repeat // 2)), None,
+                       {"first start (cold caches)": first, "bare python": _ms(lambda: start("pass"), repeat)})
+
+
+BENCHMARKS = (bench_synth, bench_start)
