@@ -176,18 +176,24 @@ def world_pose(anchor: PlacedAnchor):
     return PoseAnchor(c.action, np.array([c.xy[0], c.xy[1], z]), aa)
 
 
-def standing_spot(ps: PlanningScene, anchor: PlacedAnchor) -> np.ndarray:
-    """Where a path to or from this anchor meets the floor: the pelvis for floor actions, else the
-    walkable cell nearest to the point in front of a seat (beside a bed)."""
+def standing_spot(floor: np.ndarray, grid, anchor: PlacedAnchor) -> np.ndarray:
+    """Where paths to and from this anchor meet the floor: the walkable cell of `floor` (the scene's
+    main walkable region) nearest to the pelvis for floor actions, to the point in front of a seat or
+    beside a bed otherwise. A UserError when none is within SPOT_REACH."""
     c = anchor.choice
-    if anchor.body.support_height <= 0.02:
-        return np.asarray(c.xy, float)
-    front = np.asarray(c.xy) + 0.35 * np.array([np.cos(c.yaw), np.sin(c.yaw)])
-    cells = np.argwhere(ps.walkable)
+    target = np.asarray(c.xy, float)
+    if anchor.body.support_height > 0.02:
+        target = target + 0.35 * np.array([np.cos(c.yaw), np.sin(c.yaw)])
+    cells = np.argwhere(floor)
     if not len(cells):
         raise UserError("the scene has no walkable floor to walk on.")
-    centres = ps.grid.center_of(cells)
-    return centres[int(np.argmin(np.linalg.norm(centres - front, axis=1)))]
+    centres = grid.center_of(cells)
+    d = np.linalg.norm(centres - target, axis=1)
+    k = int(np.argmin(d))
+    if d[k] > SPOT_REACH:
+        raise UserError(f"the '{c.action}' anchor at ({c.xy[0]:.2f}, {c.xy[1]:.2f}) m cannot be reached: no floor "
+                        f"joined to the rest of the room within {SPOT_REACH:g} m of it.")
+    return centres[k]
 
 
 class Pipeline:
@@ -203,6 +209,13 @@ class Pipeline:
     @cached_property
     def planning(self) -> PlanningScene:
         return PlanningScene.build(self.scene)
+
+    @cached_property
+    def floor(self) -> np.ndarray:
+        """The largest connected walkable region: every path runs in it, so any two anchors are joined."""
+        from core.data.paths import main_component
+
+        return main_component(self.planning.walkable)
 
     @cached_property
     def mapper_scene(self):
@@ -246,7 +259,7 @@ class Pipeline:
                  request.optimise_anchors)
         alternatives = stage("anchors", a_key, lambda: self._anchors(request, check))
         chosen, valid = self._chosen_anchors(request, alternatives)
-        spots = [standing_spot(self.planning, a) for a in chosen]
+        spots = [standing_spot(self.floor, self.planning.grid, a) for a in chosen]
         p_key = (a_key, request.anchors.choice, request.edits, _digest(request.constraints), request.paths.seed,
                  request.paths.samples)
         paths = stage("paths", p_key, lambda: self._paths(request, spots, check))
@@ -300,17 +313,15 @@ class Pipeline:
 
     def _paths(self, request: Request, spots: list[np.ndarray], check) -> list[list[PlannedPath]]:
         from core.planning.mapper import sample_maps
-        from core.planning.planner import snap
 
         s, mapper, out = request.paths, self.models.mapper, []
+        cells = [tuple(int(v) for v in self.planning.grid.cell_of(p)) for p in spots]
         for i in range(len(spots) - 1):
             self._guard(check)
             self._report("paths", i, len(spots) - 1, f"anchor {i + 1} -> {i + 2}")
-            a, b = (snap(self.planning, p, radius=SPOT_REACH, what=f"anchor {k + 1}'s standing spot")
-                    for k, p in ((i, spots[i]), (i + 1, spots[i + 1])))
-            maps = sample_maps(mapper, self.mapper_scene, a, b, s.samples, torch.Generator().manual_seed(s.seed + i))
-            ends = self.planning.grid.center_of(np.array([a, b]))
-            out.append(plan_paths(self.planning, ends[0], ends[1], list(maps), mapper.config.weight,
+            maps = sample_maps(mapper, self.mapper_scene, cells[i], cells[i + 1], s.samples,
+                               torch.Generator().manual_seed(s.seed + i))
+            out.append(plan_paths(self.planning, spots[i], spots[i + 1], list(maps), mapper.config.weight,
                                   request.constraints))
         self._report("paths", len(spots) - 1, len(spots) - 1)
         return out

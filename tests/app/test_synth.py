@@ -55,3 +55,24 @@ def test_an_out_that_is_a_file_is_refused(capsys, tmp_path):
     f.write_text("x")
     assert main(["synth", "--scene", "studio", "--actions", "sit", "--out", str(f)]) == 2
     assert "not a folder" in capsys.readouterr().err
+
+
+def test_synth_on_a_users_y_up_centimetre_mesh(capsys, tmp_path):
+    import trimesh
+
+    from core.scene.io import TO_Z_UP
+    from core.scene.procedural import generate_room
+
+    room = generate_room(100_004, "living_room")
+    mesh = tmp_path / "my_room.ply"
+    trimesh.Trimesh(room.vertices @ TO_Z_UP["y"] * 100.0, room.faces, process=False).export(mesh)
+    np.save(tmp_path / "my_room.labels.npy", room.labels)  # the per-vertex classes a user's scan would carry
+    out = tmp_path / "mine"
+    code = main(["synth", "--scene", str(mesh), "--actions", "sit,stand", "--out", str(out)])
+    _, err = capsys.readouterr()
+    assert code == 0 and "Y-up" in err and "centimetres" in err
+    prov = json.loads((out / "provenance.json").read_text())
+    sit = prov["motions"][0]["anchors"][0]
+    lo, hi = room.bounds[0, :2], room.bounds[1, :2]
+    assert np.all(np.array(sit["xy"]) >= lo - 0.1) and np.all(np.array(sit["xy"]) <= hi + 0.1)
+    assert (out / "motion_00.glb").stat().st_size > 0

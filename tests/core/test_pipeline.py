@@ -103,3 +103,17 @@ def test_one_action_is_a_held_pose():
     r = Pipeline(resolve_scene("studio")).run(Request.of("stand", seed=0))
     assert r.paths == [] and len(r.motion) == 30
     assert np.allclose(r.motion.trans, r.motion.trans[0])
+
+
+def test_anchors_a_blocked_band_cuts_apart_are_one_sentence(run):
+    pipe, _, r, _ = run
+    grid, walk = pipe.planning.grid, pipe.floor
+    cols = np.flatnonzero(walk.any(axis=0))
+    middle = cols[len(cols) // 2]
+    band = np.zeros(grid.shape, bool)
+    band[:, middle - 1:middle + 2] = True
+    left, right = (grid.center_of(np.argwhere(walk[:, c:c + 1]) + [0, c])[0] for c in (cols[2], cols[-3]))
+    req = Request.of("stand,stand", seed=1, constraints=(Constraint(band, "block"),),
+                     edits=(AnchorEdit(0, tuple(left), 0.0), AnchorEdit(1, tuple(right), 0.0)))
+    with pytest.raises(UserError, match="block"):
+        pipe.run(req)
