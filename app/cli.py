@@ -83,6 +83,16 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true")
     b.add_argument("--repeat", type=int, default=5)
     b.add_argument("--only", default=None, help="run only the benchmarks whose name contains this, e.g. heatmap")
+
+    st = sub.add_parser("studio", help="the desktop studio (needs a display)")
+    st.add_argument("--scene", default=None, help="built-in scene name or mesh path (default: the default scene)")
+    st.add_argument("--actions", default=None, help="run the pipeline on these actions at start, e.g. sit,stand")
+    st.add_argument("--seed", type=int, default=0, help="the first seed of every stage")
+    st.add_argument("--samples", type=int, default=3, help="K alternatives per stage")
+    st.add_argument("--heatmap", action="store_true", help="show the first action's validity heatmap at start")
+    st.add_argument("--size", default="1280x720", help="window size WIDTHxHEIGHT")
+    st.add_argument("--screenshot", default=None, help="render --quit-after frames, save the window here (.png), exit")
+    st.add_argument("--quit-after", type=int, default=3, help="with --screenshot: frames to render (after the run)")
     return p
 
 
@@ -304,8 +314,21 @@ def cmd_bench(args: argparse.Namespace) -> None:
         print(f"{r['name']:<34}{r['ms']:>9.1f}{budget:>9}  {base}")
 
 
+def cmd_studio(args: argparse.Namespace) -> None:
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise UserError("the studio needs a display (DISPLAY is not set); run it under a desktop or xvfb-run.")
+    if not 1 <= args.samples <= 8:
+        raise UserError("--samples must be between 1 and 8.")
+    from app.studio.app import run_studio
+
+    run_studio(_load(args.scene), args.actions, args.seed, args.samples, _size(args.size), args.screenshot,
+               args.quit_after, args.heatmap)
+    if args.screenshot:
+        print(args.screenshot)
+
+
 COMMANDS = {"scenes": cmd_scenes, "synth": cmd_synth, "render": cmd_render, "data": cmd_data, "train": cmd_train,
-            "eval": cmd_eval, "bench": cmd_bench}
+            "eval": cmd_eval, "bench": cmd_bench, "studio": cmd_studio}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,141 @@
+"""The studio's docked panels (Pipeline, Timeline, Log) and its status bar; each reads and edits the state."""
+
+from __future__ import annotations
+
+from imgui_bundle import imgui
+
+from app.studio.state import MAX_SAMPLES, StudioState
+from core.anchors.stage import parse_actions
+from core.data.motion import FPS
+from core.errors import UserError
+from core.pipeline import STAGES
+
+STAGE_HELP = {
+    "anchors": "stage 1: where and how the body rests for each action",
+    "paths": "stage 2: the walk between consecutive anchors (Neural Mapper + A*)",
+    "motion": "stage 3: the body's movement along each chosen path",
+}
+
+
+def _tip(text: str) -> None:
+    if imgui.is_item_hovered():
+        imgui.set_tooltip(text)
+
+
+def pipeline_panel(state: StudioState) -> None:
+    imgui.text("Actions")
+    imgui.set_next_item_width(-1)
+    _, state.actions = imgui.input_text("##actions", state.actions)
+    _tip("comma-separated, in order: sit, lie, stand, walk, squat (e.g. lie,sit,stand)")
+    try:
+        names = parse_actions(state.actions)
+    except UserError:
+        names = []
+        imgui.text_colored(imgui.ImVec4(0.8, 0.2, 0.2, 1), "use sit, lie, stand, walk, squat")
+    imgui.separator()
+    if imgui.begin_table("stages", 4, imgui.TableFlags_.sizing_stretch_prop):
+        for label in ("stage", "seed", "K", ""):
+            imgui.table_setup_column(label)
+        imgui.table_headers_row()
+        for stage in STAGES:
+            imgui.push_id(stage)
+            imgui.table_next_row()
+            imgui.table_next_column()
+            imgui.text(stage)
+            _tip(STAGE_HELP[stage])
+            imgui.table_next_column()
+            imgui.set_next_item_width(-1)
+            _, state.seeds[stage] = imgui.input_int("##seed", state.seeds[stage])
+            _tip(f"seed of the {stage} stage: the same seed gives the same result")
+            imgui.table_next_column()
+            imgui.set_next_item_width(-1)
+            _, state.samples[stage] = imgui.slider_int("##k", state.samples[stage], 1, MAX_SAMPLES)
+            _tip(f"K: how many {stage} alternatives are computed and shown")
+            imgui.table_next_column()
+            if imgui.button(f"Resample {stage}"):
+                state.resample(stage)
+            _tip(f"new {stage} seed; only {stage} and what follows are recomputed")
+            imgui.pop_id()
+        imgui.end_table()
+    imgui.separator()
+    imgui.begin_disabled(not names)
+    if imgui.button("Run"):
+        state.submit("run")
+    imgui.end_disabled()
+    _tip("compute every stage that changed (the cache answers the rest)")
+    imgui.same_line()
+    p = state.worker.progress
+    if state.busy:
+        fraction = p.done / p.total if p and p.total else 0.0
+        imgui.progress_bar(fraction, imgui.ImVec2(-1, 0), f"{p.stage}: {p.note}" if p else "starting")
+    else:
+        imgui.text("idle" if state.run is None else f"{len(state.run.result.motion)} frames ready")
+    imgui.separator()
+    imgui.text("Show")
+    _, state.show_anchors = imgui.checkbox("anchors", state.show_anchors)
+    imgui.same_line()
+    _, state.show_ghosts = imgui.checkbox("ghosts", state.show_ghosts)
+    _tip("the other anchor alternatives and runner-up candidates, translucent")
+    imgui.same_line()
+    _, state.show_paths = imgui.checkbox("paths", state.show_paths)
+    imgui.same_line()
+    _, state.show_body = imgui.checkbox("body", state.show_body)
+    changed, state.show_heatmap = imgui.checkbox("validity heatmap for", state.show_heatmap)
+    _tip("stage 1's placement score per floor cell for one action (best of 8 poses)")
+    imgui.same_line()
+    choices = names or [state.heatmap_action]
+    current = choices.index(state.heatmap_action) if state.heatmap_action in choices else 0
+    imgui.set_next_item_width(imgui.get_font_size() * 6)
+    picked, current = imgui.combo("##heat_action", current, list(dict.fromkeys(choices)))
+    state.heatmap_action = list(dict.fromkeys(choices))[current]
+    wanted = state.show_heatmap and (state.heatmap is None or state.heatmap.action != state.heatmap_action)
+    if (changed or picked) and wanted:
+        state.ask_heatmap()
+
+
+def timeline_panel(state: StudioState) -> None:
+    frames = len(state.run.result.motion) if state.run is not None else 0
+    t = state.timeline
+    if imgui.button("Pause" if t.playing else "Play"):
+        t.playing = not t.playing and frames > 1
+    _tip("play or pause the motion")
+    imgui.same_line()
+    _, t.loop = imgui.checkbox("loop", t.loop)
+    imgui.same_line()
+    imgui.set_next_item_width(imgui.get_font_size() * 8)
+    _, t.speed = imgui.slider_float("speed", t.speed, 0.25, 2.0, "%.2fx")
+    imgui.same_line()
+    imgui.set_next_item_width(-1)
+    last = max(frames - 1, 0)
+    moved, f = imgui.slider_int("##frame", int(round(t.frame)), 0, last,
+                                f"frame %d / {last}  ({t.frame / FPS:.2f} s)")
+    _tip("scrub: drag to any frame")
+    if moved:
+        t.frame = float(f)
+    if state.run is not None and state.run.result.motion.actions is not None:
+        acts = state.run.result.motion.actions
+        imgui.text(f"action at this frame: {acts[min(int(round(t.frame)), len(acts) - 1)]}")
+
+
+def log_panel(state: StudioState) -> None:
+    if imgui.small_button("Clear"):
+        state.log.clear()
+    imgui.begin_child("log_lines")
+    for line in state.log:
+        imgui.text_wrapped(line)
+    if imgui.get_scroll_y() >= imgui.get_scroll_max_y() - 1:
+        imgui.set_scroll_here_y(1.0)  # follow new lines unless the user scrolled up
+    imgui.end_child()
+
+
+def status_bar(state: StudioState) -> None:
+    imgui.text(f"{imgui.get_io().framerate:5.1f} FPS")
+    imgui.same_line()
+    if state.run is not None:
+        r = state.run.result
+        imgui.text("|  " + "  ".join(f"{k} {r.seconds.get(k, 0.0) * 1000:.0f} ms" for k in STAGES)
+                   + f"  (recomputed: {', '.join(r.recomputed) or 'none'})")
+        imgui.same_line()
+    p = state.worker.progress
+    if state.busy:
+        imgui.text(f"|  computing {p.stage} {p.done}/{p.total}" if p else "|  computing")

@@ -1,0 +1,315 @@
+"""The 3D viewport: ModernGL renders the structures into an FBO that ImGui shows as an image.
+
+Structures are `app.render` renderables registered by name (polyscope style): registering a name
+again releases the old GPU data, and what is shown is decided by the state's toggles, so a resample
+replaces data without touching the user's view settings. The camera is a Z-up turntable.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import moderngl
+import numpy as np
+from imgui_bundle import imgui
+
+from app.render.camera import Camera
+from app.render.offscreen import draw_sequence
+from app.render.palette import viridis
+from app.render.path_pictures import path_colors
+from app.render.pictures import ACTION_COLORS, GHOST_ALPHA
+from app.render.renderables import LineRenderable
+from app.render.views import BODY_COLOR, body_mesh, heatmap_overlay, scene_mesh
+from app.studio.state import StudioState
+
+BACKGROUND = (0.93, 0.94, 0.96)
+PRESETS = ("three_quarter", "top", "front", "side")
+TOP_PITCH = math.radians(89.9)  # exactly 90 degrees has no "up" on screen
+PATH_Z = 0.03  # paths float just above the floor, below any seat
+PATH_WIDTH, CHOSEN_PATH_WIDTH = 0.045, 0.1
+OTHER_PATH_ALPHA = 0.6
+INVALID_COLOR = (0.85, 0.15, 0.15)  # an anchor an edit put where its pose does not fit
+HEATMAP_ABOVE_CUT = 0.05  # the heatmap floats above the wall cut so no furniture hides a seat's cells
+
+
+@dataclass
+class OrbitCamera:
+    """Turntable orbit around `target`: yaw about +Z, pitch above the floor, distance in metres."""
+
+    target: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    yaw: float = -3 * math.pi / 4
+    pitch: float = math.radians(50)
+    distance: float = 8.0
+    ortho: bool = False
+    ortho_height: float = 6.0
+    fov_deg: float = 45.0
+
+    def direction(self) -> np.ndarray:
+        cp = math.cos(self.pitch)
+        return np.array([cp * math.cos(self.yaw), cp * math.sin(self.yaw), math.sin(self.pitch)])
+
+    def camera(self) -> Camera:
+        eye = self.target + self.distance * self.direction()
+        return Camera(eye=tuple(float(v) for v in eye), target=tuple(float(v) for v in self.target),
+                      fov_deg=self.fov_deg, ortho=self.ortho, ortho_height=self.ortho_height,
+                      near=max(0.02, self.distance * 0.01), far=self.distance * 4 + 20.0)
+
+    def preset(self, name: str, bounds: np.ndarray, aspect: float) -> None:
+        """Frame the (2, 3) box from a named view (top is orthographic, as in `scenemotion render`)."""
+        framed = Camera.framing(bounds, name, aspect=aspect, fov_deg=self.fov_deg)
+        self.target = np.asarray(framed.target, float)
+        offset = np.asarray(framed.eye, float) - self.target
+        self.distance = float(np.linalg.norm(offset))
+        self.ortho, self.ortho_height = framed.ortho, framed.ortho_height
+        if name == "top":
+            self.yaw, self.pitch = -math.pi / 2, TOP_PITCH
+        else:
+            d = offset / self.distance
+            self.yaw, self.pitch = math.atan2(d[1], d[0]), math.asin(float(np.clip(d[2], -1, 1)))
+
+    def orbit(self, dx: float, dy: float) -> None:
+        self.yaw -= dx * 0.008
+        self.pitch = float(np.clip(self.pitch + dy * 0.008, math.radians(-5), TOP_PITCH))
+
+    def pan(self, dx: float, dy: float, height_px: float) -> None:
+        right, up, _ = self.camera().basis()
+        span = self.ortho_height if self.ortho else 2 * self.distance * math.tan(math.radians(self.fov_deg) / 2)
+        metres = span / max(height_px, 1.0)
+        self.target = self.target - right * dx * metres + up * dy * metres
+
+    def zoom(self, wheel: float) -> None:
+        factor = 0.88 ** wheel
+        self.distance = float(np.clip(self.distance * factor, 0.3, 80.0))
+        self.ortho_height = float(np.clip(self.ortho_height * factor, 0.3, 80.0))
+
+
+def _u32(rgb, alpha: float = 1.0) -> int:
+    return imgui.color_convert_float4_to_u32(imgui.ImVec4(float(rgb[0]), float(rgb[1]), float(rgb[2]), alpha))
+
+
+class Viewport:
+    """Owns the GL structures and the FBO; `show(state)` draws the Viewport window's contents."""
+
+    def __init__(self, ctx: moderngl.Context, state: StudioState) -> None:
+        self.ctx = ctx
+        self.screen = ctx.detect_framebuffer()  # hello_imgui's framebuffer, restored after each render
+        self.items: dict[str, object] = {}
+        self.groups: dict[str, str] = {}  # name -> which toggle shows it
+        self.register("scene", "scene", scene_mesh(ctx, state.scene))
+        self.bounds = np.asarray(state.scene.bounds, float)
+        self.orbit = OrbitCamera()
+        self.orbit.preset("three_quarter", self.bounds, 16 / 9)
+        self.size = (0, 0)
+        self.texture = self.depth = self.fbo = None
+        self._generation = -1
+        self._heatmap_of: object = None
+        self._frame_shown = -1
+
+    # --- structures --------------------------------------------------------------------------------
+
+    def register(self, name: str, group: str, renderable) -> None:
+        old = self.items.pop(name, None)
+        if old is not None:
+            old.release()
+        self.items[name] = renderable
+        self.groups[name] = group
+
+    def remove_group(self, group: str) -> None:
+        for name in [n for n, g in self.groups.items() if g == group]:
+            self.items.pop(name).release()
+            del self.groups[name]
+
+    def sync(self, state: StudioState) -> None:
+        """Upload what arrived since the last frame; cheap when nothing did."""
+        if state.generation != self._generation and state.run is not None:
+            self._generation = state.generation
+            self._upload_run(state)
+        if state.heatmap is not None and state.heatmap is not self._heatmap_of:
+            self._heatmap_of = state.heatmap
+            h = state.heatmap
+            finite = h.values[np.isfinite(h.values)]
+            self.heat_range = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+            self.register("heatmap", "heatmap", heatmap_overlay(
+                self.ctx, h.grid, h.values, *self.heat_range, z=state.cut_height + HEATMAP_ABOVE_CUT,
+                impossible=(0, 0, 0, 0)))
+        if state.run is not None and "body" in self.items:
+            frames = state.run.frames
+            f = int(np.clip(round(state.timeline.frame), 0, len(frames) - 1))
+            if f != self._frame_shown:
+                self.items["body"].update(vertices=frames[f])
+                self._frame_shown = f
+
+    def _upload_run(self, state: StudioState) -> None:
+        run = state.run
+        r, faces = run.result, run.faces
+        for group in ("anchors", "ghosts", "paths"):
+            self.remove_group(group)
+        for i, (a, verts) in enumerate(zip(r.chosen_anchors, run.anchor_vertices)):
+            color = ACTION_COLORS[a.choice.action] if r.anchor_valid[i] else INVALID_COLOR
+            self.register(f"anchor/{i}", "anchors", body_mesh(self.ctx, verts, faces, color))
+        for k, g in enumerate(run.ghosts):
+            self.register(f"ghost/{k}", "ghosts", body_mesh(self.ctx, g.vertices, faces,
+                                                            (*ACTION_COLORS[g.action], GHOST_ALPHA)))
+        colors = path_colors(max(run.request.paths.samples, 1))
+        for i, alternatives in enumerate(r.paths):
+            chosen = run.request.paths.chosen(i)
+            for k, p in enumerate(alternatives):
+                if len(p.points) < 2:
+                    continue
+                on_top = k == chosen
+                z = PATH_Z + (0.01 if on_top else 0.002 * k)  # no z-fighting where lanes overlap
+                pts = np.column_stack([p.points, np.full(len(p.points), z)])
+                rgba = np.array([*colors[k], 1.0 if on_top else OTHER_PATH_ALPHA])
+                self.register(f"path/{i}/{k}", "paths", LineRenderable(
+                    self.ctx, pts, rgba, CHOSEN_PATH_WIDTH if on_top else PATH_WIDTH))
+        self.register("body", "body", body_mesh(self.ctx, run.frames[0], faces, BODY_COLOR))
+        self._frame_shown = -1
+
+    def visible(self, state: StudioState) -> list:
+        shown = {"scene": True, "anchors": state.show_anchors, "ghosts": state.show_ghosts,
+                 "paths": state.show_paths, "body": state.show_body,
+                 "heatmap": state.show_heatmap and state.heatmap is not None
+                 and state.heatmap.action == state.heatmap_action}
+        return [r for name, r in self.items.items() if shown[self.groups[name]]]
+
+    # --- rendering ---------------------------------------------------------------------------------
+
+    def _ensure_fbo(self, w: int, h: int) -> None:
+        if (w, h) == self.size:
+            return
+        for obj in (self.fbo, self.texture, self.depth):
+            if obj is not None:
+                obj.release()
+        self.texture = self.ctx.texture((w, h), 4, samples=0)
+        self.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self.depth = self.ctx.depth_renderbuffer((w, h), samples=0)
+        self.fbo = self.ctx.framebuffer(color_attachments=[self.texture], depth_attachment=self.depth)
+        self.size = (w, h)
+
+    def render(self, state: StudioState, w: int, h: int) -> None:
+        self._ensure_fbo(w, h)
+        ctx = self.ctx
+        self.fbo.use()
+        ctx.viewport = (0, 0, w, h)
+        self.fbo.clear(*BACKGROUND, 1.0, depth=1.0)
+        ctx.enable(moderngl.DEPTH_TEST | moderngl.BLEND)
+        ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+        cam = self.orbit.camera()
+        view, proj = cam.view_matrix(), cam.projection_matrix(w / h)
+        cut = state.cut_height if state.cut_walls else float("inf")
+        for r in draw_sequence(self.visible(state), view):
+            r.draw(view, proj, cut_height=cut)
+        ctx.disable(moderngl.DEPTH_TEST)
+        self.screen.use()  # ImGui draws next, into hello_imgui's framebuffer
+
+    # --- the window ------------------------------------------------------------------------------
+
+    def show(self, state: StudioState) -> None:
+        self._toolbar(state)
+        avail = imgui.get_content_region_avail()
+        w, h = max(int(avail.x), 16), max(int(avail.y), 16)
+        self.sync(state)
+        self.render(state, w, h)
+        origin = imgui.get_cursor_screen_pos()
+        # GL images are bottom-up: flip v.
+        imgui.image(imgui.ImTextureRef(self.texture.glo), imgui.ImVec2(w, h), imgui.ImVec2(0, 1), imgui.ImVec2(1, 0))
+        imgui.set_cursor_screen_pos(origin)
+        flags = (imgui.ButtonFlags_.mouse_button_left | imgui.ButtonFlags_.mouse_button_right
+                 | imgui.ButtonFlags_.mouse_button_middle)
+        imgui.invisible_button("viewport_canvas", imgui.ImVec2(w, h), flags)
+        self._mouse(h)
+        self._legend(state, origin, w, h)
+
+    def _toolbar(self, state: StudioState) -> None:
+        for name in PRESETS:
+            if imgui.small_button(name.replace("_", " ")):
+                self.orbit.preset(name, self.bounds, max(self.size[0], 1) / max(self.size[1], 1))
+            if imgui.is_item_hovered():
+                imgui.set_tooltip(f"frame the scene from the {name.replace('_', ' ')} view")
+            imgui.same_line()
+        _, self.orbit.ortho = imgui.checkbox("ortho", self.orbit.ortho)
+        imgui.same_line()
+        _, state.cut_walls = imgui.checkbox("cut walls", state.cut_walls)
+        if imgui.is_item_hovered():
+            imgui.set_tooltip("hide walls and doors above the cut height, so rooms are seen from above")
+        imgui.same_line()
+        imgui.set_next_item_width(imgui.get_font_size() * 6)
+        _, state.cut_height = imgui.slider_float("##cut", state.cut_height, 0.3, 3.0, "cut %.1f m")
+        imgui.same_line()
+        imgui.text_disabled("(mouse?)")
+        if imgui.is_item_hovered():
+            imgui.set_tooltip("in the view: left drag orbits, right or middle drag pans, the wheel zooms")
+
+    def _mouse(self, height_px: int) -> None:
+        io = imgui.get_io()
+        if imgui.is_item_active():
+            dx, dy = io.mouse_delta.x, io.mouse_delta.y
+            if imgui.is_mouse_down(imgui.MouseButton_.left):
+                self.orbit.orbit(dx, dy)
+            elif imgui.is_mouse_down(imgui.MouseButton_.right) or imgui.is_mouse_down(imgui.MouseButton_.middle):
+                self.orbit.pan(dx, dy, height_px)
+        if imgui.is_item_hovered() and io.mouse_wheel != 0.0:
+            self.orbit.zoom(io.mouse_wheel)
+
+    def _legend(self, state: StudioState, origin: imgui.ImVec2, w: int, h: int) -> None:
+        """What the colours mean, drawn over the image so it is in every screenshot."""
+        dl = imgui.get_window_draw_list()
+        fs = imgui.get_font_size()
+        entries = []
+        if state.run is not None:
+            req = state.run.request
+            for action in dict.fromkeys(req.actions):
+                entries.append((ACTION_COLORS[action], 1.0, f"anchor: {action}"))
+            if state.show_ghosts and state.run.ghosts:
+                entries.append(((0.6, 0.6, 0.6), GHOST_ALPHA + 0.2, "translucent: other candidates"))
+            if state.show_paths and state.run.result.paths:
+                colors = path_colors(max(req.paths.samples, 1))
+                chosen = req.paths.chosen(0)
+                for k, c in enumerate(colors):
+                    entries.append((c, 1.0, f"path {k + 1}" + (" (chosen)" if k == chosen else "")))
+            if state.show_body:
+                entries.append((BODY_COLOR, 1.0, "body (timeline)"))
+        if entries:
+            pad, row = fs * 0.4, fs * 1.3
+            width = max(imgui.calc_text_size(t).x for _, _, t in entries) + fs * 1.6 + 2 * pad
+            x0, y0 = origin.x + pad, origin.y + pad
+            dl.add_rect_filled(imgui.ImVec2(x0, y0), imgui.ImVec2(x0 + width, y0 + 2 * pad + row * len(entries)),
+                               _u32((1, 1, 1), 0.85), 4.0)
+            for k, (rgb, alpha, text) in enumerate(entries):
+                y = y0 + pad + k * row
+                dl.add_rect_filled(imgui.ImVec2(x0 + pad, y + 0.15 * fs), imgui.ImVec2(x0 + pad + fs, y + 1.15 * fs),
+                                   _u32(rgb, alpha))
+                dl.add_text(imgui.ImVec2(x0 + pad + fs * 1.4, y + 0.1 * fs), _u32((0.1, 0.1, 0.1)), text)
+        if state.show_heatmap and state.heatmap is not None and "heatmap" in self.items:
+            self._colorbar(dl, state, origin, w, h, fs)
+
+    def _colorbar(self, dl, state: StudioState, origin: imgui.ImVec2, w: int, h: int, fs: float) -> None:
+        vmin, vmax = self.heat_range
+        title = f"{state.heatmap.action} validity [score]"
+        bar_h, bar_w, pad = h * 0.35, fs, fs * 0.5
+        labels = [f"{v:.3g}" for v in (vmax, (vmin + vmax) / 2, vmin)]
+        width = max(imgui.calc_text_size(title).x, bar_w + fs + max(imgui.calc_text_size(t).x for t in labels))
+        x1, y1 = origin.x + w - pad, origin.y + h - pad
+        x0, y0 = x1 - width - 2 * pad, y1 - bar_h - 2 * pad - 1.5 * fs
+        dl.add_rect_filled(imgui.ImVec2(x0, y0), imgui.ImVec2(x1, y1), _u32((1, 1, 1), 0.85), 4.0)
+        dl.add_text(imgui.ImVec2(x0 + pad, y0 + pad), _u32((0.1, 0.1, 0.1)), title)
+        bx, by = x0 + pad, y0 + pad + 1.5 * fs
+        steps = 24
+        colors = viridis(np.linspace(1.0, 0.0, steps + 1))  # top of the bar is the maximum
+        for s in range(steps):
+            top, bottom = _u32(colors[s]), _u32(colors[s + 1])
+            dl.add_rect_filled_multi_color(imgui.ImVec2(bx, by + bar_h * s / steps),
+                                           imgui.ImVec2(bx + bar_w, by + bar_h * (s + 1) / steps),
+                                           top, top, bottom, bottom)
+        for k, text in enumerate(labels):
+            ty = by + bar_h * k / 2 - fs / 2
+            dl.add_text(imgui.ImVec2(bx + bar_w + fs * 0.4, ty), _u32((0.1, 0.1, 0.1)), text)
+
+    def release(self) -> None:
+        for r in self.items.values():
+            r.release()
+        self.items.clear()
+        for obj in (self.fbo, self.texture, self.depth):
+            if obj is not None:
+                obj.release()

@@ -1,0 +1,183 @@
+"""The one thread that runs `core.pipeline` for the studio, so the UI thread never waits on the method.
+
+The UI submits jobs and polls for what came back once per frame. A new run supersedes the pending
+one and cancels the one in progress (through the pipeline's cancel Event), so dragging a seed slider
+never queues a backlog. Everything the viewport needs that costs more than a frame (posing every
+motion frame of the display mesh, the ghost bodies, a heatmap) is computed here too.
+"""
+
+from __future__ import annotations
+
+import threading
+import traceback
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from core.anchors.placement import placed_vertices
+from core.errors import UserError
+from core.pipeline import Cancelled, Pipeline, Progress, Request, Result
+from core.scene.grid import FloorGrid
+from core.scene.scene import Scene
+
+POSE_CHUNK = 32  # frames posed per Anny call (a batch is ~5x cheaper per frame than one at a time)
+GHOSTS_PER_ANCHOR = 5
+GHOST_MIN_DISTANCE = 0.25  # m: a candidate this close to the chosen anchor would hide inside it
+HEATMAP_POSES = 8  # as `scenemotion render --show heatmap`: best over a few poses shows every usable seat
+
+
+@dataclass(frozen=True)
+class Ghost:
+    anchor: int
+    action: str
+    vertices: np.ndarray  # (V, 3) display mesh, world
+
+
+@dataclass(frozen=True)
+class RunDelivery:
+    """A finished run with everything the viewport draws from it, ready to upload."""
+
+    request: Request
+    result: Result
+    anchor_vertices: list[np.ndarray]  # per chosen anchor, (V, 3) display mesh, world
+    ghosts: list[Ghost]  # the other alternatives and runner-up candidates
+    frames: np.ndarray  # (T, V, 3) float32 display mesh of every motion frame
+    faces: np.ndarray  # (F, 3) display mesh triangles
+
+
+@dataclass(frozen=True)
+class HeatmapDelivery:
+    action: str
+    seed: int
+    values: np.ndarray  # (rows, cols) placement score per floor cell, NaN where nothing fits
+    grid: FloorGrid
+
+
+@dataclass(frozen=True)
+class Failure:
+    what: str
+    message: str
+
+
+def _pose_frames(result: Result) -> tuple[np.ndarray, np.ndarray]:
+    from core.body.anny_body import anny_body
+
+    body, motion = anny_body(), result.motion
+    chunks = []
+    with torch.no_grad():
+        for start in range(0, len(motion), POSE_CHUNK):
+            sel = np.arange(start, min(start + POSE_CHUNK, len(motion)))
+            chunks.append(body.forward(motion.pose(sel), topology="display").vertices.numpy().astype(np.float32))
+    return np.concatenate(chunks), body.faces("display").numpy()
+
+
+def _ghosts(request: Request, result: Result) -> list[Ghost]:
+    out = []
+    for i, (alternatives, chosen) in enumerate(zip(result.anchors, result.chosen_anchors)):
+        k = request.anchors.chosen(i)
+        spots = [(a.body, a.choice) for j, a in enumerate(alternatives) if j != k]
+        spots += [(chosen.body, c) for c in chosen.candidates]
+        kept: list[np.ndarray] = [np.asarray(chosen.choice.xy, float)]
+        for body, c in spots:
+            xy = np.asarray(c.xy, float)
+            if len(kept) > GHOSTS_PER_ANCHOR or min(np.linalg.norm(xy - p) for p in kept) < GHOST_MIN_DISTANCE:
+                continue
+            kept.append(xy)
+            out.append(Ghost(i, c.action, placed_vertices(body, c.xy, c.yaw, c.z)))
+    return out
+
+
+class Worker:
+    """Runs pipeline jobs on a daemon thread; `poll()` hands back deliveries and failures, oldest first."""
+
+    def __init__(self, scene: Scene) -> None:
+        self.pipeline = Pipeline(scene, progress=self._on_progress)
+        self.progress: Progress | None = None  # latest report of the job in progress (read by the UI)
+        self._cancel = threading.Event()
+        self._wake = threading.Condition()
+        self._run: Request | None = None
+        self._heatmap: tuple[str, int] | None = None
+        self._active = False
+        self._out: list[RunDelivery | HeatmapDelivery | Failure] = []
+        self._stop = False
+        self._thread = threading.Thread(target=self._loop, name="scenemotion-pipeline", daemon=True)
+        self._thread.start()
+
+    @property
+    def busy(self) -> bool:
+        with self._wake:
+            return self._active or self._run is not None or self._heatmap is not None
+
+    def submit_run(self, request: Request) -> None:
+        with self._wake:
+            self._run = request
+            self._cancel.set()  # the run in progress (if any) is now stale
+            self._wake.notify()
+
+    def submit_heatmap(self, action: str, seed: int) -> None:
+        with self._wake:
+            self._heatmap = (action, seed)
+            self._wake.notify()
+
+    def poll(self) -> list[RunDelivery | HeatmapDelivery | Failure]:
+        with self._wake:
+            out, self._out = self._out, []
+        return out
+
+    def close(self) -> None:
+        with self._wake:
+            self._stop = True
+            self._cancel.set()
+            self._wake.notify()
+        self._thread.join(timeout=5.0)
+
+    def _on_progress(self, p: Progress) -> None:
+        self.progress = p
+
+    def _loop(self) -> None:
+        torch.set_num_threads(1)  # the UI thread and llvmpipe need the other core
+        while True:
+            with self._wake:
+                while not self._stop and self._run is None and self._heatmap is None:
+                    self._active = False
+                    self._wake.wait()
+                if self._stop:
+                    return
+                # Taking a job and clearing the cancel flag is atomic with submit_run, so a newer
+                # request can only ever cancel an older one.
+                self._active = True
+                self._cancel.clear()
+                if self._run is not None:
+                    job, args, self._run = "run", (self._run,), None
+                else:
+                    job, args, self._heatmap = "heatmap", self._heatmap, None
+            try:
+                got = self._do_run(*args) if job == "run" else self._do_heatmap(*args)
+            except Cancelled:
+                got = None
+            except UserError as e:
+                got = Failure(job, str(e))
+            except Exception:  # a bug in a stage: report it, keep the thread (and the UI) alive
+                got = Failure(job, traceback.format_exc(limit=4))
+            with self._wake:
+                if got is not None:
+                    self._out.append(got)
+                self.progress = None
+
+    def _do_run(self, request: Request) -> RunDelivery | None:
+        result = self.pipeline.run(request, self._cancel)
+        if self._cancel.is_set():
+            return None
+        anchors = [placed_vertices(a.body, a.choice.xy, a.choice.yaw, a.choice.z) for a in result.chosen_anchors]
+        self.progress = Progress("posing", 0, 1, f"{len(result.motion)} frames")
+        frames, faces = _pose_frames(result)
+        return RunDelivery(request, result, anchors, _ghosts(request, result), frames, faces)
+
+    def _do_heatmap(self, action: str, seed: int) -> HeatmapDelivery:
+        from core.anchors.stage import validity_heatmap
+
+        self.progress = Progress("heatmap", 0, 1, action)
+        p = self.pipeline
+        values = validity_heatmap(p.placement, action, p.models.pose, seed, HEATMAP_POSES)
+        return HeatmapDelivery(action, seed, values, p.placement.grid)
