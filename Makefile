@@ -15,9 +15,10 @@ export OMP_WAIT_POLICY := PASSIVE
 
 .PHONY: run test bench setup system-packages
 
-# Without a display (the studio comes next): synthesise on the default scene into out/synth/.
+# The studio on the default scene when there is a display; without one, synthesise there into out/synth/.
 run: setup
-	$(VENV)/bin/scenemotion synth --actions sit,stand,walk,lie --samples 2 --out out/synth
+	@if [ -n "$$DISPLAY$$WAYLAND_DISPLAY" ]; then $(VENV)/bin/scenemotion studio --actions sit,stand,walk,lie; \
+	else $(VENV)/bin/scenemotion synth --actions sit,stand,walk,lie --samples 2 --out out/synth; fi
 
 test: setup
 	$(PY) -m pytest -q

@@ -34,7 +34,8 @@ from core.scene.scene import Scene
 
 STAGES = ("anchors", "paths", "motion")
 HOLD_SECONDS = 1.0  # a single action has no path: its motion holds the anchor pose this long
-SPOT_REACH = 1.0  # m from an anchor's standing spot to the walkable floor its paths start from
+SPOT_REACH = 1.0  # m from an anchor's standing spot to the walkable floor its paths start from ...
+BED_REACH = 1.8  # ... and from a lying pelvis, which may be in the middle of a wide bed
 
 
 class Cancelled(Exception):
@@ -178,11 +179,13 @@ def world_pose(anchor: PlacedAnchor):
 
 def standing_spot(floor: np.ndarray, grid, anchor: PlacedAnchor) -> np.ndarray:
     """Where paths to and from this anchor meet the floor: the walkable cell of `floor` (the scene's
-    main walkable region) nearest to the pelvis for floor actions, to the point in front of a seat or
-    beside a bed otherwise. A UserError when none is within SPOT_REACH."""
+    main walkable region) nearest to the pelvis for floor actions, to the point in front of a seat, to
+    the pelvis of a lying body. A UserError when none is within reach."""
     c = anchor.choice
-    target = np.asarray(c.xy, float)
-    if anchor.body.support_height > 0.02:
+    target, reach = np.asarray(c.xy, float), SPOT_REACH
+    if c.action == "lie":
+        reach = BED_REACH
+    elif anchor.body.support_height > 0.02:  # a sitter stands up in front of the seat
         target = target + 0.35 * np.array([np.cos(c.yaw), np.sin(c.yaw)])
     cells = np.argwhere(floor)
     if not len(cells):
@@ -190,9 +193,9 @@ def standing_spot(floor: np.ndarray, grid, anchor: PlacedAnchor) -> np.ndarray:
     centres = grid.center_of(cells)
     d = np.linalg.norm(centres - target, axis=1)
     k = int(np.argmin(d))
-    if d[k] > SPOT_REACH:
+    if d[k] > reach:
         raise UserError(f"the '{c.action}' anchor at ({c.xy[0]:.2f}, {c.xy[1]:.2f}) m cannot be reached: no floor "
-                        f"joined to the rest of the room within {SPOT_REACH:g} m of it.")
+                        f"joined to the rest of the room within {reach:g} m of it.")
     return centres[k]
 
 
