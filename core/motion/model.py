@@ -1,5 +1,13 @@
 """The motion completion network: PathRefiner and MotionSynthesizer trained together, end to end.
 
+Both networks are anchored: the refiner predicts the trajectory as a residual from the *planned
+trajectory* (the path walked with the learned timing: standing up in place for as long as the start
+action takes, even progress along the path, settling for as long as the end action takes, pelvis
+height and orientation easing from and into the anchors'), and both outputs are held to the anchors
+at the first and last tokens, the hold fading out over about a second (`hold`); the losses read the
+held outputs, so the network learns transitions that end where the anchors are instead of leaving a
+gap for the post-processing to close.
+
 During training the refiner reconstructs the true trajectory from its posterior, and the synthesizer
 reads either that reconstruction (gradients flow back into the refiner) or, for a share of the batch,
 the true trajectory, so it learns to follow a good trajectory before the refiner makes them. Losses:
@@ -14,7 +22,8 @@ from dataclasses import dataclass, field
 import torch
 from torch import nn
 
-from core.body.skeleton import NUM_JOINTS, Skeleton
+from core.body.rotations import matrix_to_rot6d
+from core.body.skeleton import NUM_JOINTS, Skeleton, standing_root
 from core.data.actions import ACTIONS
 from core.models.train import TrainState
 from core.motion.encoding import (BODY_FEATURES, MAX_FRAMES, ROOT_FEATURES, STRIDE, decode_body, decode_root,
@@ -24,6 +33,7 @@ from core.motion.path_refiner import PathRefiner
 from core.motion.synthesizer import MotionSynthesizer
 
 REBUILD = "scenemotion train motion"
+EASE = 0.6  # share of the time getting up (settling) takes in which the pelvis rises to (leaves) standing
 
 
 @dataclass
@@ -33,7 +43,7 @@ class MotionConfig:
     heads: int = 4
     layers: int = 2  # per Transformer (each CVAE has an encoder and a decoder)
     ff: int = 256
-    dropout: float = 0.1
+    dropout: float = 0.0  # ~1000 segments over ~15 epochs do not overfit; dropout cost a fifth of each step
     max_tokens: int = token_count(MAX_FRAMES)
     points: int = 256  # scene points the PointNets read
     scene_radius: float = 0.8  # m around the path
@@ -44,12 +54,24 @@ class MotionConfig:
     beta: float = 2e-3
     kl_warmup: float = 0.3
     teacher_forcing: float = 0.5  # share of samples whose synthesizer reads the true trajectory
+    hold_tokens: float = 10.0  # tokens over which the hold of an output on its anchor fades (half a short segment at most)
+    stand_height: float = 0.93  # m, standing pelvis height of the planned trajectory (set by training)
     # Segment length: frames = start_frames[start action] + end_frames[end action] + frames_per_metre * path
     # length, fitted to the training data (core.motion.training).
     start_frames: list[float] = field(default_factory=lambda: [60.0] * len(ACTIONS))
     end_frames: list[float] = field(default_factory=lambda: [60.0] * len(ACTIONS))
     frames_per_metre: float = 25.0
     actions: list[str] = field(default_factory=lambda: list(ACTIONS))
+
+
+def _smoothstep(x: torch.Tensor) -> torch.Tensor:
+    x = x.clamp(0, 1)
+    return x * x * (3 - 2 * x)
+
+
+def _take(x: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """x (B, N, F), index (B, M) -> (B, M, F)."""
+    return torch.gather(x, 1, index[..., None].expand(-1, -1, x.shape[-1]))
 
 
 def _masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -83,6 +105,56 @@ class MotionModel(nn.Module):
         self.body_std.copy_(body.std(0).clamp_min(1e-2))
         self.offsets.copy_(offsets)
 
+    # --- anchoring -----------------------------------------------------------------------------
+
+    def planned_trajectory(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Raw (B, N, 9): the path (batch["path"], one point per token) walked with the learned timing,
+        upright at standing height facing along it, easing from the start anchor and into the end one."""
+        c, path, mask = self.config, batch["path"], batch["mask"]
+        last = (mask.sum(1) - 1).clamp_min(1)
+        total = (STRIDE * last).float()
+        lead = torch.tensor(c.start_frames, dtype=torch.float32).clamp_min(0)[batch["start_action"]]
+        tail = torch.tensor(c.end_frames, dtype=torch.float32).clamp_min(0)[batch["end_action"]]
+        tail = tail * batch["end"][:, -1]  # an unknown (mid-walk) end is reached walking
+        squeeze = (0.8 * total / (lead + tail).clamp_min(1e-6)).clamp(max=1.0)
+        lead, tail = (lead * squeeze)[:, None], (tail * squeeze)[:, None]
+        f = STRIDE * torch.arange(mask.shape[1], dtype=torch.float32)[None]
+        u = ((f - lead) / (total[:, None] - lead - tail).clamp_min(1.0)).clamp(0, 1) * last[:, None]
+        lo = u.floor().long().clamp(max=(last - 1)[:, None])
+        w = (u - lo)[..., None]
+        p = _take(path, lo) * (1 - w) + _take(path, lo + 1) * w
+        heading = torch.atan2(p[..., 3], p[..., 2]).double()
+        upright = matrix_to_rot6d(standing_root(heading)).float()
+        out = torch.cat([p[..., :2], torch.full_like(p[..., :1], c.stand_height), upright], -1)
+        w_start = _smoothstep(f / (EASE * lead).clamp_min(1e-6))[..., None]
+        w_end = _smoothstep((total[:, None] - f) / (EASE * tail).clamp_min(1e-6))[..., None]
+        out = w_start * out + (1 - w_start) * batch["start"][:, None, :ROOT_FEATURES]
+        known = batch["end"][:, -1:, None] > 0.5
+        return torch.where(known, w_end * out + (1 - w_end) * batch["end"][:, None, :ROOT_FEATURES], out)
+
+    def hold(self, x: torch.Tensor, first: torch.Tensor, final: torch.Tensor, known: torch.Tensor,
+             mask: torch.Tensor) -> torch.Tensor:
+        """Hold (B, N, F) outputs on `first` at token 0 and, where `known`, on `final` at the last real
+        token, each correction fading out over hold_tokens (smoothly, never past half the segment)."""
+        last = mask.sum(1) - 1
+        width = (last.float() / 2).clamp(1.0, self.config.hold_tokens)[:, None]
+        i = torch.arange(mask.shape[1], dtype=torch.float32)[None]
+        f_start = (1 - _smoothstep(i / width)) * mask
+        f_end = (1 - _smoothstep((last[:, None] - i) / width)) * mask * known[:, None]
+        x_last = _take(x, last[:, None])
+        return x + f_start[..., None] * (first[:, None] - x[:, :1]) + f_end[..., None] * (final[:, None] - x_last)
+
+    def _held_root(self, residual: torch.Tensor, batch: dict[str, torch.Tensor], base_n: torch.Tensor) -> torch.Tensor:
+        known = batch["end"][:, -1].to(residual)
+        return self.hold(base_n + residual, self.norm_root(batch["start"][:, :ROOT_FEATURES]),
+                         self.norm_root(batch["end"][:, :ROOT_FEATURES]), known, batch["mask"])
+
+    def _held_body(self, body_n: torch.Tensor, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        known = batch["end"][:, -1].to(body_n)
+        pose = slice(ROOT_FEATURES, ROOT_FEATURES + BODY_FEATURES)
+        return self.hold(body_n, self.norm_body(batch["start"][:, pose]), self.norm_body(batch["end"][:, pose]),
+                         known, batch["mask"])
+
     def frames_for(self, length: float, start_action: str, end_action: str) -> int:
         c = self.config
         frames = (c.start_frames[c.actions.index(start_action)] + c.end_frames[c.actions.index(end_action)]
@@ -114,15 +186,17 @@ class MotionModel(nn.Module):
     def loss(self, batch: dict[str, torch.Tensor], state: TrainState) -> dict[str, torch.Tensor]:
         c, mask = self.config, batch["mask"]
         root_n, body_n = self.norm_root(batch["root"]), self.norm_body(batch["body"])
+        base_n = self.norm_root(self.planned_trajectory(batch))
         ctx_r, steps_r = self.refiner.condition(batch)
-        mu_r, lv_r = self.refiner.cvae.encode(ctx_r, steps_r, mask, root_n)
-        root_hat = self.refiner.cvae.decode(mu_r + torch.randn_like(mu_r) * (0.5 * lv_r).exp(), ctx_r, steps_r, mask)
+        mu_r, lv_r = self.refiner.cvae.encode(ctx_r, steps_r, mask, root_n - base_n)
+        root_hat = self._held_root(self.refiner.cvae.decode(mu_r + torch.randn_like(mu_r) * (0.5 * lv_r).exp(),
+                                                            ctx_r, steps_r, mask), batch, base_n)
         forced = torch.rand(len(mask), 1, 1) < c.teacher_forcing
         trajectory = torch.where(forced, root_n, root_hat)
         ctx_s, steps_s = self.synthesizer.condition(batch, trajectory)
         mu_s, lv_s = self.synthesizer.cvae.encode(ctx_s, steps_s, mask, body_n)
-        body_hat = self.synthesizer.cvae.decode(mu_s + torch.randn_like(mu_s) * (0.5 * lv_s).exp(), ctx_s,
-                                                steps_s, mask)
+        body_hat = self._held_body(self.synthesizer.cvae.decode(mu_s + torch.randn_like(mu_s) * (0.5 * lv_s).exp(),
+                                                                ctx_s, steps_s, mask), batch)
         joints = self.joints(self.raw_root(trajectory), self.raw_body(body_hat))
         err = (joints - batch["joints"]).norm(dim=-1)
         both = mask[:, 1:] & mask[:, :-1]
@@ -147,9 +221,11 @@ class MotionModel(nn.Module):
         if refine:
             ctx, steps = self.refiner.condition(batch)
             z = torch.randn(len(mask), latent, generator=generator)
-            root_n = self.refiner.cvae.decode(z, ctx, steps, mask)
+            base_n = self.norm_root(self.planned_trajectory(batch))
+            root_n = self._held_root(self.refiner.cvae.decode(z, ctx, steps, mask), batch, base_n)
         else:
             root_n = self.norm_root(batch["straight"])
         ctx, steps = self.synthesizer.condition(batch, root_n)
         z = torch.randn(len(mask), latent, generator=generator)
-        return self.raw_root(root_n), self.raw_body(self.synthesizer.cvae.decode(z, ctx, steps, mask))
+        body_n = self._held_body(self.synthesizer.cvae.decode(z, ctx, steps, mask), batch)
+        return self.raw_root(root_n), self.raw_body(body_n)

@@ -31,7 +31,7 @@ PUSH_EVERY = 3  # every 3rd scoring vertex (~400) is enough to find what is insi
 
 @dataclass(frozen=True)
 class PostOptConfig:
-    blend: int = 12  # frames over which an end correction fades out
+    blend: int = 24  # frames over which an end correction fades out (the network already ends near the anchors)
     push_steps: int = 40
     push_margin: float = 0.01  # m: vertices deeper than this inside the scene are pushed out
     push_smooth: float = 50.0  # weight of the offset's frame-to-frame change

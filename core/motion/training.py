@@ -172,9 +172,15 @@ def fit_frames(arrays: dict[str, np.ndarray]) -> dict:
 
 
 def _examples_digest() -> str:
+    """The code that makes examples: encoding.py and the example builders here (not the recipe, so
+    retuning the training reuses the cached examples)."""
+    import inspect
+
     import core.motion.encoding as e
 
-    return _digest(e) + _motion_digest()[:6] + hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:6]
+    source = "".join(inspect.getsource(f) for f in (windows, window_example, _slice, build_examples))
+    source += f"{PATH_JITTER}"
+    return _digest(e) + _motion_digest()[:6] + hashlib.sha256(source.encode()).hexdigest()[:6]
 
 
 def cached_examples(seed: int, count: int, cfg: MotionConfig, progress=None, cache: bool = True):
@@ -228,8 +234,8 @@ class Recipe:
     train: TrainConfig
 
 
-FULL = Recipe(motions=1000, train=TrainConfig(epochs=13, batch_size=32, lr=8e-4, weight_decay=1e-4,
-                                               warmup_steps=40, log_every=50, max_minutes=9.0))
+FULL = Recipe(motions=1000, train=TrainConfig(epochs=20, batch_size=32, lr=8e-4, weight_decay=1e-4,
+                                               warmup_steps=40, log_every=50, max_minutes=8.3))
 QUICK = Recipe(motions=6, train=TrainConfig(epochs=25, batch_size=4, lr=1e-3, log_every=0))
 
 
@@ -252,7 +258,10 @@ def train_motion(out_path: str | Path = DEFAULT_CHECKPOINT, quick: bool = False,
     t0 = time.perf_counter()
     base = MotionConfig()
     arrays, summary = cached_examples(seed, recipe.motions, base, progress, cache=not quick)
+    from core.body.anny_body import anny_body
+
     cfg = replace(base, **fit_frames(arrays)) if arrays["whole"].any() else base
+    cfg = replace(cfg, stand_height=anny_body().standing_pelvis_height())
     data_seconds = time.perf_counter() - t0
     torch.manual_seed(seed)
     model = MotionModel(cfg)

@@ -119,3 +119,28 @@ def test_postopt_matches_the_anchors(trained, motions):
                                 rotations=np.stack([start.rotations, end.rotations]), actions=None), skel)
     assert np.linalg.norm(j[[0, -1]] - anchors, axis=-1).max() < 0.02
     assert len(out) == len(m) and np.isfinite(out.rotations).all()
+
+
+def test_raw_output_is_held_to_the_anchors(trained, motions):
+    """Without any post-processing, the network's first and last frames are the anchors' poses."""
+    model = load_checkpoint(trained[0], MotionModel).model
+    ms, start, end, path = _case(motions)
+    m = complete(ms, start, end, path, model, samples=2, seed=3)[0]
+    skel = anny_body().skeleton()
+    j = joints_of(m, skel)
+    anchors = joints_of(replace(m, trans=np.stack([start.trans, end.trans]),
+                                rotations=np.stack([start.rotations, end.rotations]), actions=None), skel)
+    assert np.linalg.norm(j[[0, -1]] - anchors, axis=-1).max() < 0.02
+
+
+def test_planned_trajectory_runs_from_anchor_to_anchor(motions):
+    model = MotionModel(TINY)
+    arrays, _ = build_examples(motions, TINY, seed=0)
+    data = training_tensors(arrays, model)
+    base = model.planned_trajectory(data)
+    last = data["mask"].sum(1) - 1
+    rows = torch.arange(len(last))
+    assert torch.allclose(base[:, 0], data["root"][:, 0], atol=1e-4)
+    known = data["end"][:, -1] > 0.5
+    assert torch.allclose(base[rows, last][known], data["root"][rows, last][known], atol=1e-4)
+    assert torch.isfinite(base).all()
