@@ -35,7 +35,13 @@ YAWS = 8
 CONTACT_BAND = {"lie": 0.05}
 DEFAULT_BAND = 0.02
 MAX_PENETRATION = 0.05  # m: deeper than this anywhere and the candidate is impossible
+# Walls are thin (0.1 m), so a limb passing right through one is never deeper than half of that: in
+# a wall's cells a centimetre is the limit, and no vertex may be over a cell with no surface at all
+# (outside the room).
+WALL_PENETRATION = 0.01
 MIN_SUPPORT_SHARE = 0.8  # of the support vertices must be over an allowed class
+MIN_UNDERSIDE_SHARE = 0.95  # of a lying body's underside: a sofa or bed must carry all of it but an edge ...
+MIN_OVER_SHARE = 0.9  # ... and its whole outline, raised legs included, must be over it: nothing lies half off
 SEAT_REACH = 0.2  # m in front of the pelvis that a seat must carry
 NOMINAL_BED = 0.5  # m: the support height given to a sampled lying pose before the height search
 UNDERSIDE = 0.12  # m: a lying body's vertices this close to the mattress form its underside
@@ -353,7 +359,9 @@ def _support(body: PosedBody, cand):
     if len(body.underside):  # a lying body's whole underside must be on the bed, none hanging off
         uh, ulab = cand.surface(body.underside)
         gap = torch.from_numpy(body.vertices[body.underside, 2].astype(np.float32)) + dz[:, None] - uh
-        valid &= (torch.isin(ulab, allowed) & (gap < MAX_GAP)).float().mean(1) >= MIN_SUPPORT_SHARE
+        valid &= (torch.isin(ulab, allowed) & (gap < MAX_GAP)).float().mean(1) >= MIN_UNDERSIDE_SHARE
+        _, over = cand.surface(body.spread[:ScoringDetail.coarse_vertices])
+        valid &= torch.isin(over, allowed).float().mean(1) >= MIN_OVER_SHARE
     return valid, dz, spread, share
 
 
@@ -364,15 +372,17 @@ def _score(body: PosedBody, cand, sets, w: ScoringWeights):
     if not len(keep):
         return score, rest
     support, others, feet = sets
-    dz = dz[keep]
-    d = cand.ps.sdf(cand.take(keep).world(np.concatenate([support, others, feet]), dz))
+    dz, placed, idx = dz[keep], cand.take(keep), np.concatenate([support, others, feet])
+    d = cand.ps.sdf(placed.world(idx, dz))
+    _, label = placed.surface(idx)
     n_sup = len(support)
     pen = torch.relu(-d)
     cost = w.contact * d[:, :n_sup].abs().mean(1) + w.penetration * pen.mean(1) + \
         w.off_class * (1 - share[keep]) + w.height_spread * spread[keep]
     if len(feet):
         cost = cost + w.contact * d[:, -len(feet):].abs().mean(1)
-    ok = pen.max(1).values < MAX_PENETRATION
+    ok = (pen.max(1).values < MAX_PENETRATION) & ((pen * (label == L.WALL)).max(1).values < WALL_PENETRATION) & \
+        (label != L.VOID).all(1)
     score[keep] = torch.where(ok, torch.exp(-cost), torch.nan)
     rest[keep] = torch.where(ok, dz, torch.nan)
     return score, rest

@@ -64,9 +64,11 @@ def test_choosing_another_alternative_recomputes_nothing_upstream(run):
 def test_moving_an_anchor_replans_downstream_and_says_whether_it_fits(run):
     pipe, req, r, _ = run
     stand = r.chosen_anchors[1].choice
-    moved = pipe.run(replace(req, edits=(AnchorEdit(1, (float(stand.xy[0]) + 0.3, float(stand.xy[1])), stand.yaw),)))
+    step = next(np.array(d) for d in ((0.3, 0.0), (-0.3, 0.0), (0.0, 0.3), (0.0, -0.3))
+                if np.isfinite(pipe.anchor_fit(r.chosen_anchors[1], tuple(stand.xy + d), stand.yaw)))
+    moved = pipe.run(replace(req, edits=(AnchorEdit(1, tuple(float(v) for v in stand.xy + step), stand.yaw),)))
     assert moved.recomputed == ("paths", "motion")
-    assert np.allclose(moved.chosen_anchors[1].choice.xy, stand.xy + [0.3, 0.0])
+    assert np.allclose(moved.chosen_anchors[1].choice.xy, stand.xy + step)
     assert np.array_equal(moved.chosen_anchors[0].choice.xy, r.chosen_anchors[0].choice.xy)
     assert moved.anchor_valid == [True, True]
     table = next(o for o in pipe.scene.objects if o.label == 5)  # a table: no one stands inside it
