@@ -83,8 +83,9 @@ def fit(ps: PlacementScene, placed: list[Placed]) -> tuple[float, float]:
     with torch.no_grad():
         for p in placed:
             c = p.choice
-            v = _world(torch.from_numpy(p.body.vertices.astype(np.float32)), torch.tensor(c.xy[None], dtype=torch.float32),
-                       torch.tensor([c.yaw], dtype=torch.float32), torch.tensor([c.z], dtype=torch.float32))
+            f32 = torch.float32
+            v = _world(torch.from_numpy(p.body.vertices.astype(np.float32)), torch.tensor(c.xy[None], dtype=f32),
+                       torch.tensor([c.yaw], dtype=f32), torch.tensor([c.z], dtype=f32))
             d = ps.sdf(v)[0]
             free.append(float((d > -CONTACT_TOLERANCE).float().mean()))
             touch.append(bool((d < CONTACT_TOLERANCE).any()))

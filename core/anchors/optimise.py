@@ -46,7 +46,8 @@ class Optimised:
     body: PosedBody | None = None  # the re-posed body when the pose was optimised
 
 
-def _fit_terms(ps: PlacementScene, v: torch.Tensor, contact: torch.Tensor, xy, yaw, z, c: OptimiseConfig) -> torch.Tensor:
+def _fit_terms(ps: PlacementScene, v: torch.Tensor, contact: torch.Tensor, xy, yaw, z,
+               c: OptimiseConfig) -> torch.Tensor:
     """(N,) contact + penetration cost; v (N, K, 3) canonical vertices, contact (N, K) marks contact ones."""
     d = ps.sdf(_world_each(v, xy, yaw, z))
     touch = (d.abs() * contact).sum(1) / contact.sum(1).clamp(min=1)

@@ -393,4 +393,5 @@ def placed_vertices(body: PosedBody, xy: np.ndarray, yaw: float, z: float, topol
     with torch.no_grad():
         v = anny_body().forward(canonical_pose(body.pose), topology=topology).vertices[0].float()
         xy_t = torch.tensor(np.asarray(xy, np.float32)[None])
-        return _world(v, xy_t, torch.tensor([yaw], dtype=torch.float32), torch.tensor([z], dtype=torch.float32))[0].numpy()
+        f32 = torch.float32
+        return _world(v, xy_t, torch.tensor([yaw], dtype=f32), torch.tensor([z], dtype=f32))[0].numpy()

@@ -21,7 +21,6 @@ import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
-from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -34,14 +33,12 @@ from core.data.actions import ACTIONS
 from core.errors import UserError
 from core.models.train import (
     MODELS,
+    publish,
     TrainConfig,
     TrainResult,
     TrainState,
     load_checkpoint,
-    package_version,
-    save_checkpoint,
     train,
-    update_manifest,
 )
 
 CHECKPOINT_NAME = "pose_cvae.pt"
@@ -263,20 +260,10 @@ def train_pose_cvae(out_path: str | Path = DEFAULT_CHECKPOINT, quick: bool = Fal
                   "kind": card["kind"], "generator_version": card["generator_version"], "seed": card["seed"],
                   "split": card["split"], "count": card["count"], "per_action": card["summary"]["per_action"],
                   "regenerate": card["regenerate"]}
-    meta = {"trained_on": trained_on, "validated_on": {k: val_card[k] for k in ("seed", "split", "count")},
-            "train_config": asdict(tcfg), "quick": quick, "seconds": result.seconds, "data_seconds": data_seconds,
-            "steps": result.steps, "stopped_early": result.stopped_early, "final_losses": result.final,
-            "first_losses": result.history[0] if result.history else {}, "validation": validation,
-            "command": REBUILD + (" --quick" if quick else ""), "version": package_version(),
-            "date": datetime.now(UTC).isoformat(timespec="seconds")}
-    out_path = Path(out_path)
-    save_checkpoint(out_path, model, config, meta)
-    update_manifest(out_path, {"model": "PoseCVAE", "stage": "1: scene-agnostic anchor poses",
-                               "command": meta["command"], "trained_on": trained_on, "config": asdict(config),
-                               "train_config": asdict(tcfg), "training_seconds": round(result.seconds, 1),
-                               "data_seconds": round(data_seconds, 1), "steps": result.steps,
-                               "final_losses": result.final, "validation": validation,
-                               "version": meta["version"], "date": meta["date"]})
+    publish(out_path, model, config, result, name="PoseCVAE", stage="1: scene-agnostic anchor poses",
+            command=REBUILD + (" --quick" if quick else ""), trained_on=trained_on, train_config=tcfg,
+            data_seconds=data_seconds, validation=validation,
+            extra_meta={"quick": quick, "validated_on": {k: val_card[k] for k in ("seed", "split", "count")}})
     return result
 
 

@@ -15,7 +15,6 @@ import json
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +27,7 @@ from core.anchors.refiner import (CHECKPOINT_NAME, DEFAULT_CHECKPOINT, REBUILD, 
 from core.anchors.sampling import choose
 from core.data.actions import ACTIONS
 from core.data.static_poses import sample_poses
-from core.models.train import TrainConfig, TrainResult, package_version, save_checkpoint, train, update_manifest
+from core.models.train import TrainConfig, TrainResult, publish, train
 from core.paths import CACHE
 
 __all__ = ["CHECKPOINT_NAME", "train_refiner", "refiner_examples", "refiner_dataset"]
@@ -141,7 +140,8 @@ QUICK = Recipe(rooms=1, poses_per_action=1, train=TrainConfig(epochs=40, batch_s
 
 def train_refiner(out_path: str | Path = DEFAULT_CHECKPOINT, quick: bool = False, seed: int = 0,
                   progress: Callable[[dict], None] | None = None) -> TrainResult:
-    """Make the examples (a full run caches them under .cache/refiner), train the PlaceRefiner, write checkpoint + manifest."""
+    """Make the examples (a full run caches them under .cache/refiner), train the PlaceRefiner, write the
+    checkpoint and its manifest entry."""
     from core.data.datasets import _rng
 
     recipe = QUICK if quick else FULL
@@ -160,16 +160,7 @@ def train_refiner(out_path: str | Path = DEFAULT_CHECKPOINT, quick: bool = False
     result = train(model, PlaceRefiner.loss, data, tcfg, progress)
     trained_on = {"source": "procedural training rooms; targets from rigid post-optimisation of jittered grid "
                   "candidates of data-generator poses (core.anchors.refiner_training)", **summary}
-    meta = {"trained_on": trained_on, "train_config": asdict(tcfg), "quick": quick, "seconds": result.seconds,
-            "data_seconds": data_seconds, "steps": result.steps, "final_losses": result.final,
-            "first_losses": result.history[0] if result.history else {},
-            "command": REBUILD + (" --quick" if quick else ""), "version": package_version(),
-            "date": datetime.now(UTC).isoformat(timespec="seconds")}
-    out_path = Path(out_path)
-    save_checkpoint(out_path, model, cfg, meta)
-    update_manifest(out_path, {"model": "PlaceRefiner", "stage": "1: micro-diversity of anchor placements",
-                               "command": meta["command"], "trained_on": trained_on, "config": asdict(cfg),
-                               "train_config": asdict(tcfg), "training_seconds": round(result.seconds, 1),
-                               "data_seconds": round(data_seconds, 1), "steps": result.steps,
-                               "final_losses": result.final, "version": meta["version"], "date": meta["date"]})
+    publish(out_path, model, cfg, result, name="PlaceRefiner", stage="1: micro-diversity of anchor placements",
+            command=REBUILD + (" --quick" if quick else ""), trained_on=trained_on, train_config=tcfg,
+            data_seconds=data_seconds, extra_meta={"quick": quick})
     return result

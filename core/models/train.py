@@ -305,3 +305,22 @@ def update_manifest(checkpoint: str | Path, entry: Mapping) -> Path:
         "file": checkpoint.name, "sha256": sha256(checkpoint), "bytes": checkpoint.stat().st_size, **entry}
     write_atomically({manifest: (json.dumps(data, indent=2, default=float) + "\n").encode()})
     return manifest
+
+
+def publish(out_path: str | Path, model: nn.Module, config, result: TrainResult, *, name: str, stage: str,
+            command: str, trained_on: Mapping, train_config: TrainConfig, data_seconds: float,
+            validation: Mapping | None = None, extra_meta: Mapping | None = None) -> Path:
+    """Write a trained model's checkpoint and its manifest entry, with the same record in both: what it
+    was trained on, how, for how long, its losses (and validation), the command that rebuilds it."""
+    record = {"trained_on": dict(trained_on), "train_config": asdict(train_config),
+              "training_seconds": round(result.seconds, 1), "data_seconds": round(data_seconds, 1),
+              "steps": result.steps, "stopped_early": result.stopped_early, "final_losses": result.final,
+              "command": command, "version": package_version(),
+              "date": datetime.now(UTC).isoformat(timespec="seconds")}
+    if validation is not None:
+        record["validation"] = dict(validation)
+    meta = {**record, "first_losses": result.history[0] if result.history else {}, **(extra_meta or {})}
+    out_path = Path(out_path)
+    save_checkpoint(out_path, model, config, meta)
+    update_manifest(out_path, {"model": name, "stage": stage, "config": asdict(config), **record})
+    return out_path

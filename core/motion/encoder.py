@@ -13,7 +13,6 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +24,7 @@ from core.body.skeleton import NUM_JOINTS
 from core.data.actions import ACTIONS
 from core.data.motion import Motion
 from core.metrics.physical import joints_of
-from core.models.train import (MODELS, TrainConfig, TrainResult, TrainState, load_checkpoint, package_version,
-                               save_checkpoint, train, update_manifest)
+from core.models.train import MODELS, TrainConfig, TrainResult, TrainState, load_checkpoint, publish, train
 
 CHECKPOINT_NAME = "motion_encoder.pt"
 DEFAULT_CHECKPOINT = MODELS / CHECKPOINT_NAME
@@ -167,16 +165,9 @@ def train_encoder(out_path: str | Path = DEFAULT_CHECKPOINT, quick: bool = False
                   "regenerate": f"scenemotion data motions --seed {seed} --count {recipe.motions} --split train "
                                 "--out DIR", **summary}
     command = REBUILD + (" --quick" if quick else "")
-    meta = {"trained_on": trained_on, "train_config": asdict(tcfg), "quick": quick, "seconds": result.seconds,
-            "data_seconds": data_seconds, "final_losses": result.final, "command": command}
-    out_path = Path(out_path)
-    save_checkpoint(out_path, model, cfg, meta)
-    update_manifest(out_path, {"model": "MotionEncoder", "stage": "3: features for Table 3's FD",
-                               "command": command, "trained_on": trained_on, "config": asdict(cfg),
-                               "train_config": asdict(tcfg), "training_seconds": round(result.seconds, 1),
-                               "data_seconds": round(data_seconds, 1), "steps": result.steps,
-                               "final_losses": result.final, "version": package_version(),
-                               "date": datetime.now(UTC).isoformat(timespec="seconds")})
+    publish(out_path, model, cfg, result, name="MotionEncoder", stage="3: features for Table 3's FD",
+            command=command, trained_on=trained_on, train_config=tcfg, data_seconds=data_seconds,
+            extra_meta={"quick": quick})
     return result
 
 

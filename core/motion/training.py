@@ -18,7 +18,6 @@ import math
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, replace
-from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -28,8 +27,7 @@ from core.body.rotations import axis_angle_to_matrix
 from core.body.skeleton import heading_of
 from core.data.actions import ACTIONS
 from core.data.motion import Motion
-from core.models.train import (MODELS, TrainConfig, TrainResult, package_version, save_checkpoint, train,
-                               update_manifest)
+from core.models.train import MODELS, TrainConfig, TrainResult, publish, train
 from core.motion.encoding import (MAX_FRAMES, PoseAnchor, SegmentFrame, action_index, anchor_features,
                                   motion_tokens, pad, path_length, path_features, path_of_motion, scene_points,
                                   token_count)
@@ -276,19 +274,9 @@ def train_motion(out_path: str | Path = DEFAULT_CHECKPOINT, quick: bool = False,
                                 "--out DIR", **{k: v for k, v in summary.items() if k != "room_seeds"},
                   "rooms_seeds_first": summary.get("room_seeds", [])[:10]}
     command = REBUILD + (" --quick" if quick else "")
-    meta = {"trained_on": trained_on, "train_config": asdict(tcfg), "quick": quick, "seconds": result.seconds,
-            "data_seconds": data_seconds, "steps": result.steps, "final_losses": result.final,
-            "first_losses": result.history[0] if result.history else {}, "stopped_early": result.stopped_early,
-            "command": command}
-    out_path = Path(out_path)
-    save_checkpoint(out_path, model, cfg, meta)
-    update_manifest(out_path, {"model": "MotionModel", "stage": "3: motion completion (PathRefiner + "
-                               "MotionSynthesizer)", "command": command, "trained_on": trained_on,
-                               "config": asdict(cfg), "train_config": asdict(tcfg),
-                               "training_seconds": round(result.seconds, 1), "data_seconds": round(data_seconds, 1),
-                               "steps": result.steps, "stopped_early": result.stopped_early,
-                               "final_losses": result.final, "version": package_version(),
-                               "date": datetime.now(UTC).isoformat(timespec="seconds")})
+    publish(out_path, model, cfg, result, name="MotionModel", stage="3: motion completion (PathRefiner + "
+            "MotionSynthesizer)", command=command, trained_on=trained_on, train_config=tcfg,
+            data_seconds=data_seconds, extra_meta={"quick": quick})
     return result
 
 

@@ -40,7 +40,6 @@ import json
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -52,14 +51,12 @@ from torch import nn
 from core.data.paths import GridGraph, at_fractions, distance_field, polyline_length, resample
 from core.models.train import (
     MODELS,
+    publish,
     TrainConfig,
     TrainResult,
     TrainState,
     load_checkpoint,
-    package_version,
-    save_checkpoint,
     train,
-    update_manifest,
 )
 from core.planning.astar import NEIGHBOURS
 from core.scene.grid import FloorGrid
@@ -539,20 +536,10 @@ def train_mapper(out_path: str | Path = DEFAULT_CHECKPOINT, quick: bool = False,
                   "split": card["split"], "rooms": card["count"], "pairs": card["summary"]["pairs"],
                   "routes": card["summary"]["routes"], "training_items": len(data["route"]),
                   "regenerate": card["regenerate"]}
-    meta = {"trained_on": trained_on, "validated_on": {k: val_card[k] for k in ("seed", "split", "count")},
-            "train_config": asdict(tcfg), "quick": quick, "seconds": result.seconds, "data_seconds": data_seconds,
-            "steps": result.steps, "stopped_early": result.stopped_early, "final_losses": result.final,
-            "first_losses": result.history[0] if result.history else {}, "validation": validation,
-            "command": REBUILD + (" --quick" if quick else ""), "version": package_version(),
-            "date": datetime.now(UTC).isoformat(timespec="seconds")}
-    out_path = Path(out_path)
-    save_checkpoint(out_path, model, config, meta)
-    update_manifest(out_path, {"model": "NeuralMapper", "stage": "2: feasibility maps guiding A* to diverse paths",
-                               "command": meta["command"], "trained_on": trained_on, "config": asdict(config),
-                               "train_config": asdict(tcfg), "training_seconds": round(result.seconds, 1),
-                               "data_seconds": round(data_seconds, 1), "steps": result.steps,
-                               "final_losses": result.final, "validation": validation,
-                               "version": meta["version"], "date": meta["date"]})
+    publish(out_path, model, config, result, name="NeuralMapper",
+            stage="2: feasibility maps guiding A* to diverse paths", command=REBUILD + (" --quick" if quick else ""),
+            trained_on=trained_on, train_config=tcfg, data_seconds=data_seconds, validation=validation,
+            extra_meta={"quick": quick, "validated_on": {k: val_card[k] for k in ("seed", "split", "count")}})
     return result
 
 
