@@ -93,6 +93,7 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument("--size", default="1280x720", help="window size WIDTHxHEIGHT")
     st.add_argument("--screenshot", default=None, help="render --quit-after frames, save the window here (.png), exit")
     st.add_argument("--quit-after", type=int, default=3, help="with --screenshot: frames to render (after the run)")
+    st.add_argument("--session", default=None, help="reopen a saved session (.json): its scene, request and view")
     return p
 
 
@@ -321,8 +322,9 @@ def cmd_studio(args: argparse.Namespace) -> None:
         raise UserError("--samples must be between 1 and 8.")
     from app.studio.app import run_studio
 
-    run_studio(_load(args.scene), args.actions, args.seed, args.samples, _size(args.size), args.screenshot,
-               args.quit_after, args.heatmap)
+    scene = None if args.session and not args.scene else _load(args.scene)  # None: the session's own scene
+    run_studio(scene, args.actions, args.seed, args.samples, _size(args.size), args.screenshot,
+               args.quit_after, args.heatmap, session=args.session)
     if args.screenshot:
         print(args.screenshot)
 

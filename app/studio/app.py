@@ -3,6 +3,7 @@
 `run_studio` opens the window and blocks until it closes. With `screenshot` it is scripted: it
 renders `quit_after` frames (counted once the requested run has arrived), saves the whole window as
 a PNG and exits. `test_function` hands the running app to the Dear ImGui Test Engine instead.
+`session` reopens a saved session (its scene, request and view) exactly.
 """
 
 from __future__ import annotations
@@ -16,7 +17,9 @@ from imgui_bundle import hello_imgui, imgui, immapp  # before anything that load
 import moderngl  # noqa: E402
 import numpy as np  # noqa: E402
 
-from app.studio import panels  # noqa: E402
+from app.studio import outliner, panels  # noqa: E402
+from app.studio.files import Files, apply_view  # noqa: E402
+from app.studio.session import autosave_path, load_session  # noqa: E402
 from app.studio.state import StudioState  # noqa: E402
 from app.studio.viewport import Viewport  # noqa: E402
 from app.studio.worker import Worker  # noqa: E402
@@ -49,13 +52,16 @@ class Studio:
     def __init__(self, state: StudioState, script: Script | None = None) -> None:
         self.state, self.script = state, script
         self.viewport: Viewport | None = None
+        self.files = Files(state)
+        state.on_commit.append(self.files.do_autosave)
         self.always_active = script is not None  # scripts and tests must not wait on idling
 
     def post_init(self) -> None:
         ctx = moderngl.create_context(require=330)  # attaches to hello_imgui's current GL context
-        self.viewport = Viewport(ctx, self.state)
+        self.viewport = self.files.viewport = Viewport(ctx, self.state)
 
     def before_exit(self) -> None:
+        self.files.close()
         if self.viewport is not None:
             self.viewport.release()
         self.state.worker.close()
@@ -64,6 +70,9 @@ class Studio:
         state = self.state
         had_run = state.run
         state.poll()
+        if self.files.pending_view is not None and self.viewport is not None:
+            apply_view(self.files.pending_view, self.viewport.orbit, state)
+            self.files.pending_view = None
         if self.script is not None and state.run is not had_run and state.run is not None:
             # A still picture shows the body mid-motion, away from the first anchor it starts in.
             state.timeline.frame = float(len(state.run.result.motion) // 2)
@@ -82,6 +91,8 @@ class Studio:
             self.viewport.show(self.state)
 
     def menus(self) -> None:
+        self.files.menus()
+        self.files.shortcuts()
         if imgui.begin_menu("Layout"):
             if imgui.menu_item("Reset layout", "", False)[0]:
                 hello_imgui.get_runner_params().docking_params.layout_reset = True
@@ -104,6 +115,8 @@ class Studio:
         p.callbacks.pre_new_frame = self.pre_new_frame
         p.callbacks.show_status = lambda: panels.status_bar(self.state)
         p.callbacks.show_menus = self.menus
+        p.callbacks.show_gui = self.files.dialogs
+        p.callbacks.before_swap = self.files.before_swap
         p.fps_idling.fps_idle = 10.0
         if save_layout:
             p.ini_filename = INI_NAME
@@ -115,11 +128,15 @@ class Studio:
             hello_imgui.DockingSplit("MainDockSpace", "LeftSpace", imgui.Dir.left, 0.3),
             hello_imgui.DockingSplit("MainDockSpace", "BottomSpace", imgui.Dir.down, 0.16),
             hello_imgui.DockingSplit("LeftSpace", "LogSpace", imgui.Dir.down, 0.3),
+            hello_imgui.DockingSplit("MainDockSpace", "RightSpace", imgui.Dir.right, 0.22),
+            hello_imgui.DockingSplit("RightSpace", "InspectorSpace", imgui.Dir.down, 0.45),
         ]
         d.dockable_windows = [
             _window("Viewport", "MainDockSpace", self.viewport_window, no_padding=True),
             _window("Pipeline", "LeftSpace", lambda: panels.pipeline_panel(self.state)),
             _window("Log", "LogSpace", lambda: panels.log_panel(self.state)),
+            _window("Outliner", "RightSpace", lambda: outliner.outliner_panel(self.state)),
+            _window("Inspector", "InspectorSpace", lambda: outliner.inspector_panel(self.state)),
             _window("Timeline", "BottomSpace", lambda: panels.timeline_panel(self.state)),
         ]
         return p
@@ -133,12 +150,21 @@ def _window(label: str, space: str, gui: Callable[[], None], no_padding: bool = 
 
 
 def make_studio(scene: Scene, actions: str | None = None, seed: int = 0, samples: int = 3,
-                heatmap: bool = False, script: Script | None = None) -> Studio:
+                heatmap: bool = False, script: Script | None = None, session: str | Path | None = None,
+                autosave: Path | None = None) -> Studio:
     """The app object (a worker thread starts; a run and a heatmap are asked for when given)."""
     state = StudioState(scene, Worker(scene))
     state.seeds = {k: seed for k in state.seeds}
     state.samples = {k: samples for k in state.samples}
-    if actions:
+    studio = Studio(state, script)
+    studio.files.autosave = autosave
+    if session is not None:
+        try:
+            studio.files.adopt(load_session(session), session)
+        except UserError:
+            state.worker.close()
+            raise
+    elif actions:
         state.actions = actions
         if not state.submit("run"):
             state.worker.close()
@@ -147,23 +173,31 @@ def make_studio(scene: Scene, actions: str | None = None, seed: int = 0, samples
     if heatmap:
         state.show_heatmap = True
         state.ask_heatmap()
-    return Studio(state, script)
+    return studio
 
 
-def run_studio(scene: Scene, actions: str | None = None, seed: int = 0, samples: int = 3,
+def run_studio(scene: Scene | None, actions: str | None = None, seed: int = 0, samples: int = 3,
                size: tuple[int, int] = (1280, 720), screenshot: str | Path | None = None, quit_after: int = 3,
                heatmap: bool = False,
-               test_function: Callable[[imgui.test_engine.TestContext, Studio], None] | None = None) -> Studio:
-    """Open the studio and block until it closes; returns the app (its state holds the last results)."""
+               test_function: Callable[[imgui.test_engine.TestContext, Studio], None] | None = None,
+               session: str | Path | None = None) -> Studio:
+    """Open the studio and block until it closes; returns the app (its state holds the last results).
+    With `session` and no `scene`, the session's own scene opens; interactive runs autosave."""
     from app.render.png import check_png_path, save_png
 
     if screenshot is not None:
         check_png_path(screenshot)
         if quit_after < 1:
             raise UserError("--quit-after must be at least 1 frame.")
-    script = Script(quit_after, bool(actions), heatmap) if screenshot is not None else None
-    studio = make_studio(scene, actions, seed, samples, heatmap, script)
-    params = studio.runner_params(size, save_layout=script is None and test_function is None)
+    if scene is None:
+        from core.scene.builtin import DEFAULT_SCENE, resolve_scene
+
+        scene = resolve_scene(load_session(session).scene if session is not None else DEFAULT_SCENE)
+    interactive = screenshot is None and test_function is None
+    script = Script(quit_after, bool(actions) or session is not None, heatmap) if screenshot is not None else None
+    studio = make_studio(scene, actions, seed, samples, heatmap, script, session,
+                         autosave_path() if interactive else None)
+    params = studio.runner_params(size, save_layout=interactive)
     if test_function is not None:
         from imgui_bundle.immapp import testing
 

@@ -2,15 +2,19 @@
 
 The UI thread owns it. Results arrive from the worker through `poll()`; until then the previous
 ones stay on screen. `generation` counts arrived runs so the viewport knows when to re-upload.
+Every edit commits a new immutable request to `history` (app.studio.history), which undo walks back.
 """
 
 from __future__ import annotations
 
 import time
-
-import numpy as np
+from collections.abc import Callable
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 
+import numpy as np
+
+from app.studio.history import History, revised
 from app.studio.worker import Failure, HeatmapDelivery, RunDelivery, Worker
 from core.anchors.stage import parse_actions
 from core.data.motion import FPS
@@ -61,15 +65,24 @@ class StudioState:
     log: list[str] = field(default_factory=list)
     generation: int = 0  # +1 per run that arrived
     last_error: str = ""
+    history: History = field(default_factory=History)
+    hidden: set[tuple[str, int]] = field(default_factory=set)  # ("anchor" | "path", index) the Outliner hides
+    selected: tuple[str, int] | None = None  # ("anchor" | "path" | "motion", index) the Inspector shows
+    on_commit: list[Callable[[], None]] = field(default_factory=list)  # e.g. the autosave
+    jobs: list[tuple[Future, Callable[[object], str], str]] = field(default_factory=list)  # (future, done, what)
     _t0: float = field(default_factory=time.perf_counter)
 
     # --- asking ------------------------------------------------------------------------------------
 
+    @property
+    def committed(self) -> Request | None:
+        """The request of the last edit (the run on screen may still be an older one's)."""
+        return self.history.current
+
     def request(self) -> Request:
-        """The request the panels describe (a UserError when the action text does not parse)."""
-        names = tuple(parse_actions(self.actions))
-        s = {k: StageSettings(self.seeds[k], self.samples[k]) for k in STAGES}
-        return Request(names, s["anchors"], s["paths"], s["motion"])
+        """The request the panels describe (a UserError when the action text does not parse); the
+        committed request's edits, masks and choices carry over where they still apply."""
+        return revised(self.committed, tuple(parse_actions(self.actions)), self.seeds, self.samples)
 
     def submit(self, why: str) -> bool:
         try:
@@ -77,10 +90,47 @@ class StudioState:
         except UserError as e:
             self.say(f"not run: {e}")
             return False
-        self.worker.submit_run(request)
-        self.say(f"{why}: {','.join(request.actions)}, seeds "
-                 + ", ".join(f"{k} {self.seeds[k]}" for k in STAGES))
+        self.commit(request, f"{why}: {','.join(request.actions)}, seeds "
+                    + ", ".join(f"{k} {self.seeds[k]}" for k in STAGES))
         return True
+
+    def commit(self, request: Request, why: str) -> None:
+        """One undo step (unless nothing changed) and a run; a repeated request is answered by the cache."""
+        pushed = self.history.push(request)
+        self.worker.submit_run(request)
+        self.say(why)
+        if pushed:
+            for hook in self.on_commit:
+                hook()
+
+    def undo(self) -> bool:
+        return self._step(self.history.undo(), "undo")
+
+    def redo(self) -> bool:
+        return self._step(self.history.redo(), "redo")
+
+    def _step(self, request: Request | None, what: str) -> bool:
+        if request is None:
+            self.say(f"nothing to {what}")
+            return False
+        self.show_request(request)
+        self.worker.submit_run(request)
+        self.say(f"{what}: back to {','.join(request.actions)}, {len(request.edits)} anchor moves, "
+                 f"{len(request.constraints)} masks")
+        for hook in self.on_commit:
+            hook()
+        return True
+
+    def show_request(self, r: Request) -> None:
+        """Put a request's actions, seeds and K back into the Pipeline panel's fields."""
+        self.actions = ",".join(r.actions)
+        for k in STAGES:
+            s: StageSettings = getattr(r, k)
+            self.seeds[k], self.samples[k] = s.seed, s.samples
+
+    def later(self, future: Future, done: Callable[[object], str], what: str) -> None:
+        """Log `done(result)` when a background job (an export) finishes, or its error."""
+        self.jobs.append((future, done, what))
 
     def resample(self, stage: str) -> bool:
         """A new seed for one stage; the pipeline's cache keeps everything upstream bit-identical."""
@@ -97,6 +147,15 @@ class StudioState:
     # --- receiving ---------------------------------------------------------------------------------
 
     def poll(self) -> None:
+        for job in [j for j in self.jobs if j[0].done()]:
+            self.jobs.remove(job)
+            future, done, what = job
+            try:
+                self.say(done(future.result()))
+            except UserError as e:
+                self.say(f"{what} failed: {e}")
+            except Exception as e:  # a bug: keep the studio running, the session and results stay
+                self.say(f"{what} failed ({type(e).__name__}): {e}")
         for got in self.worker.poll():
             if isinstance(got, RunDelivery):
                 self.run = got

@@ -2,7 +2,8 @@
 
 Structures are `app.render` renderables registered by name (polyscope style): registering a name
 again releases the old GPU data, and what is shown is decided by the state's toggles, so a resample
-replaces data without touching the user's view settings. The camera is a Z-up turntable.
+replaces data without touching the user's view settings. The camera is a Z-up turntable. The left
+button orbits unless the Editor (app.studio.editing) takes the press: a drag of an anchor or a paint stroke.
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ from app.render.offscreen import draw_sequence
 from app.render.palette import viridis
 from app.render.path_pictures import path_colors
 from app.render.pictures import ACTION_COLORS, GHOST_ALPHA
-from app.render.renderables import LineRenderable
+from app.render.renderables import GridOverlay, LineRenderable
 from app.render.views import BODY_COLOR, body_mesh, heatmap_overlay, scene_mesh
+from app.studio.editing import DRAG_HINT, MASK_RGBA, Editor, floor_point, masks_of
 from app.studio.state import StudioState
 
 BACKGROUND = (0.93, 0.94, 0.96)
@@ -31,6 +33,7 @@ PATH_WIDTH, CHOSEN_PATH_WIDTH = 0.045, 0.1
 OTHER_PATH_ALPHA = 0.6
 INVALID_COLOR = (0.85, 0.15, 0.15)  # an anchor an edit put where its pose does not fit
 HEATMAP_ABOVE_CUT = 0.05  # the heatmap floats above the wall cut so no furniture hides a seat's cells
+MASK_Z = 0.02  # painted masks lie between the floor and the paths
 
 
 @dataclass
@@ -96,6 +99,9 @@ class Viewport:
         self.screen = ctx.detect_framebuffer()  # hello_imgui's framebuffer, restored after each render
         self.items: dict[str, object] = {}
         self.groups: dict[str, str] = {}  # name -> which toggle shows it
+        self.owners: dict[str, tuple[str, int]] = {}  # name -> the Outliner item whose "hide" hides it
+        self.editor = Editor()
+        self.canvas = (0.0, 0.0, 1, 1)  # the image's screen x, y, width, height (for picking and tests)
         self.register("scene", "scene", scene_mesh(ctx, state.scene))
         self.bounds = np.asarray(state.scene.bounds, float)
         self.orbit = OrbitCamera()
@@ -105,20 +111,26 @@ class Viewport:
         self._generation = -1
         self._heatmap_of: object = None
         self._frame_shown = -1
+        self._masks_of: tuple = ()
+        self._editing = False  # the left press in progress belongs to the Editor, not the orbit
+        self._ghost_of: object = None
 
     # --- structures --------------------------------------------------------------------------------
 
-    def register(self, name: str, group: str, renderable) -> None:
+    def register(self, name: str, group: str, renderable, owner: tuple[str, int] | None = None) -> None:
         old = self.items.pop(name, None)
         if old is not None:
             old.release()
         self.items[name] = renderable
         self.groups[name] = group
+        if owner is not None:
+            self.owners[name] = owner
 
     def remove_group(self, group: str) -> None:
         for name in [n for n, g in self.groups.items() if g == group]:
             self.items.pop(name).release()
             del self.groups[name]
+            self.owners.pop(name, None)
 
     def sync(self, state: StudioState) -> None:
         """Upload what arrived since the last frame; cheap when nothing did."""
@@ -133,12 +145,40 @@ class Viewport:
             self.register("heatmap", "heatmap", heatmap_overlay(
                 self.ctx, h.grid, h.values, *self.heat_range, z=state.cut_height + HEATMAP_ABOVE_CUT,
                 impossible=(0, 0, 0, 0)))
+        self._sync_edits(state)
         if state.run is not None and "body" in self.items:
             frames = state.run.frames
             f = int(np.clip(round(state.timeline.frame), 0, len(frames) - 1))
             if f != self._frame_shown:
                 self.items["body"].update(vertices=frames[f])
                 self._frame_shown = f
+
+    def _sync_edits(self, state: StudioState) -> None:
+        """The painted masks (the stroke in progress, else the committed ones) and the dragged ghost."""
+        paint = self.editor.paint
+        constraints = state.committed.constraints if state.committed is not None else ()
+        key = (id(constraints), paint.revision)
+        if key != self._masks_of and state.run is not None:
+            self._masks_of = key
+            self.remove_group("masks")
+            grid = state.worker.pipeline.planning.grid
+            masks = paint.masks if paint.masks is not None else masks_of(constraints, grid.shape)
+            for mode, mask in masks.items():
+                if mask.any():  # views.mask_overlay would draw cell borders over the whole floor
+                    rgba = np.where(mask[..., None], np.array(MASK_RGBA[mode], np.uint8), np.uint8(0)).astype(np.uint8)
+                    overlay = GridOverlay(self.ctx, grid.origin, grid.cell, rgba, z=MASK_Z)
+                    self.register(f"mask/{mode}", "masks", overlay)
+        d = self.editor.drag
+        if d is None and "drag" in self.items:
+            self.remove_group("drag")
+        elif d is not None and d.moved_px > 0:
+            pose = (float(d.xy[0]), float(d.xy[1]), d.yaw, d.fit)
+            if "drag" not in self.items:
+                self.register("drag", "drag", body_mesh(self.ctx, d.ghost_vertices(), state.run.faces,
+                                                        d.ghost_rgba()))
+            elif pose != self._ghost_of:
+                self.items["drag"].update(vertices=d.ghost_vertices(), colors=d.ghost_rgba())
+            self._ghost_of = pose
 
     def _upload_run(self, state: StudioState) -> None:
         run = state.run
@@ -147,10 +187,11 @@ class Viewport:
             self.remove_group(group)
         for i, (a, verts) in enumerate(zip(r.chosen_anchors, run.anchor_vertices)):
             color = ACTION_COLORS[a.choice.action] if r.anchor_valid[i] else INVALID_COLOR
-            self.register(f"anchor/{i}", "anchors", body_mesh(self.ctx, verts, faces, color))
+            self.register(f"anchor/{i}", "anchors", body_mesh(self.ctx, verts, faces, color), ("anchor", i))
         for k, g in enumerate(run.ghosts):
             self.register(f"ghost/{k}", "ghosts", body_mesh(self.ctx, g.vertices, faces,
-                                                            (*ACTION_COLORS[g.action], GHOST_ALPHA)))
+                                                            (*ACTION_COLORS[g.action], GHOST_ALPHA)),
+                          ("anchor", g.anchor))
         colors = path_colors(max(run.request.paths.samples, 1))
         for i, alternatives in enumerate(r.paths):
             chosen = run.request.paths.chosen(i)
@@ -162,16 +203,17 @@ class Viewport:
                 pts = np.column_stack([p.points, np.full(len(p.points), z)])
                 rgba = np.array([*colors[k], 1.0 if on_top else OTHER_PATH_ALPHA])
                 self.register(f"path/{i}/{k}", "paths", LineRenderable(
-                    self.ctx, pts, rgba, CHOSEN_PATH_WIDTH if on_top else PATH_WIDTH))
+                    self.ctx, pts, rgba, CHOSEN_PATH_WIDTH if on_top else PATH_WIDTH), ("path", i))
         self.register("body", "body", body_mesh(self.ctx, run.frames[0], faces, BODY_COLOR))
         self._frame_shown = -1
 
     def visible(self, state: StudioState) -> list:
         shown = {"scene": True, "anchors": state.show_anchors, "ghosts": state.show_ghosts,
-                 "paths": state.show_paths, "body": state.show_body,
+                 "paths": state.show_paths, "body": state.show_body, "masks": True, "drag": True,
                  "heatmap": state.show_heatmap and state.heatmap is not None
                  and state.heatmap.action == state.heatmap_action}
-        return [r for name, r in self.items.items() if shown[self.groups[name]]]
+        return [r for name, r in self.items.items()
+                if shown[self.groups[name]] and self.owners.get(name) not in state.hidden]
 
     # --- rendering ---------------------------------------------------------------------------------
 
@@ -212,14 +254,16 @@ class Viewport:
         self.sync(state)
         self.render(state, w, h)
         origin = imgui.get_cursor_screen_pos()
+        self.canvas = (origin.x, origin.y, w, h)
         # GL images are bottom-up: flip v.
         imgui.image(imgui.ImTextureRef(self.texture.glo), imgui.ImVec2(w, h), imgui.ImVec2(0, 1), imgui.ImVec2(1, 0))
         imgui.set_cursor_screen_pos(origin)
         flags = (imgui.ButtonFlags_.mouse_button_left | imgui.ButtonFlags_.mouse_button_right
                  | imgui.ButtonFlags_.mouse_button_middle)
         imgui.invisible_button("viewport_canvas", imgui.ImVec2(w, h), flags)
-        self._mouse(h)
+        self._mouse(state, h)
         self._legend(state, origin, w, h)
+        self._brush_outline(state)
 
     def _toolbar(self, state: StudioState) -> None:
         for name in PRESETS:
@@ -239,18 +283,47 @@ class Viewport:
         imgui.same_line()
         imgui.text_disabled("(mouse?)")
         if imgui.is_item_hovered():
-            imgui.set_tooltip("in the view: left drag orbits, right or middle drag pans, the wheel zooms")
+            imgui.set_tooltip("in the view: left drag orbits, right or middle drag pans, the wheel zooms;\n"
+                              + DRAG_HINT)
+        self.editor.toolbar(state)
 
-    def _mouse(self, height_px: int) -> None:
+    def _mouse(self, state: StudioState, height_px: int) -> None:
         io = imgui.get_io()
+        x0, y0, w, h = self.canvas
+        px, py = io.mouse_pos.x - x0, io.mouse_pos.y - y0
+        cam = self.orbit.camera()
+        if imgui.is_item_activated() and imgui.is_mouse_clicked(imgui.MouseButton_.left):
+            self._editing = self.editor.press(state, cam, px, py, w, h)
+        if imgui.is_item_deactivated() and self._editing:
+            self._editing = False
+            self.editor.release(state)
         if imgui.is_item_active():
             dx, dy = io.mouse_delta.x, io.mouse_delta.y
-            if imgui.is_mouse_down(imgui.MouseButton_.left):
+            if self._editing:
+                if dx or dy:
+                    self.editor.move(state, cam, px, py, w, h, dx, dy, io.key_shift)
+            elif imgui.is_mouse_down(imgui.MouseButton_.left):
                 self.orbit.orbit(dx, dy)
             elif imgui.is_mouse_down(imgui.MouseButton_.right) or imgui.is_mouse_down(imgui.MouseButton_.middle):
                 self.orbit.pan(dx, dy, height_px)
         if imgui.is_item_hovered() and io.mouse_wheel != 0.0:
             self.orbit.zoom(io.mouse_wheel)
+
+    def _brush_outline(self, state: StudioState) -> None:
+        """The brush's footprint on the floor under the mouse, while the paint tool is on."""
+        if not (self.editor.paint.active and imgui.is_item_hovered()):
+            return
+        io, (x0, y0, w, h) = imgui.get_io(), self.canvas
+        cam = self.orbit.camera()
+        hit = floor_point(cam, io.mouse_pos.x - x0, io.mouse_pos.y - y0, w, h)
+        if hit is None:
+            return
+        a = np.linspace(0, 2 * math.pi, 33)
+        ring = np.column_stack([hit[0] + self.editor.paint.radius * np.cos(a),
+                                hit[1] + self.editor.paint.radius * np.sin(a), np.zeros_like(a)])
+        pts = [imgui.ImVec2(x0 + u, y0 + v) for u, v in cam.project(ring, w, h)]
+        color = (0.2, 0.2, 0.2) if self.editor.paint.erase else np.asarray(MASK_RGBA[self.editor.paint.mode][:3]) / 255
+        imgui.get_window_draw_list().add_polyline(pts, _u32(color), 2.0, 0)
 
     def _legend(self, state: StudioState, origin: imgui.ImVec2, w: int, h: int) -> None:
         """What the colours mean, drawn over the image so it is in every screenshot."""
@@ -270,6 +343,14 @@ class Viewport:
                     entries.append((c, 1.0, f"path {k + 1}" + (" (chosen)" if k == chosen else "")))
             if state.show_body:
                 entries.append((BODY_COLOR, 1.0, "body (timeline)"))
+        for mode in ("avoid", "block"):
+            if f"mask/{mode}" in self.items:
+                entries.append((np.asarray(MASK_RGBA[mode][:3]) / 255, MASK_RGBA[mode][3] / 255,
+                                f"painted: {mode} (paths go round)" if mode == "avoid" else "painted: block"))
+        d = self.editor.drag
+        if d is not None and d.moved_px > 0:
+            verdict = "checking" if d.fit is None else "fits" if math.isfinite(d.fit) else "does not fit"
+            entries.append((d.ghost_rgba()[:3], 1.0, f"dragged anchor: {verdict}"))
         if entries:
             pad, row = fs * 0.4, fs * 1.3
             width = max(imgui.calc_text_size(t).x for _, _, t in entries) + fs * 1.6 + 2 * pad

@@ -1,8 +1,11 @@
-"""The studio in a real window under Xvfb: scripted screenshots, and one click driven by the Dear ImGui
-Test Engine. Each studio runs in its own process (one GL window per process, like a user's).
+"""The studio in a real window under Xvfb: scripted screenshots, and clicks, drags, strokes and keys
+driven by the Dear ImGui Test Engine. Each studio runs in its own process (one GL window per process,
+like a user's).
 
 Run as a script (`python tests/app/test_studio.py OUT.json`) this file is the driven app: it runs the
-pipeline, clicks "Resample paths" and writes what the state held before and after to OUT.json.
+pipeline, clicks "Resample paths", drags an anchor, paints an avoid stroke, undoes and redoes, saves a
+session, exports and takes screenshots, and writes what the state held at each step to OUT.json.
+`python tests/app/test_studio.py --load SESSION OUT.json` opens a session in a fresh app and reports.
 """
 
 from __future__ import annotations
@@ -78,11 +81,36 @@ def test_screenshot_after_a_run_shows_scene_paths_and_bodies(display, tmp_path):
     assert warm.sum() > 200
 
 
-def test_resample_paths_click_keeps_anchors_and_drag_orbits(display, tmp_path):
-    out = tmp_path / "drive.json"
+@pytest.fixture(scope="module")
+def driven(display, tmp_path_factory):
+    """One driven session (every editing step, in order) and a fresh app reopening its saved session."""
+    tmp = tmp_path_factory.mktemp("driven")
+    out = tmp / "drive.json"
     got = _studio(display, str(Path(__file__).resolve()), str(out))
     assert got.returncode == 0, (got.stdout + got.stderr)[-3000:]
     report = json.loads(out.read_text())
+    loaded = tmp / "load.json"
+    got = _studio(display, str(Path(__file__).resolve()), "--load", report["session"], str(loaded))
+    assert got.returncode == 0, (got.stdout + got.stderr)[-3000:]
+    return report, json.loads(loaded.read_text())
+
+
+def _image(path: str) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(path).convert("RGB")).astype(int)
+
+
+def _new_orange(image: np.ndarray, before: np.ndarray) -> int:
+    """Pixels that turned the colour of the translucent avoid overlay (255, 140, 0 over the lit floor)
+    since `before` (so orange chairs and the sit anchor, there in both, do not count)."""
+    r, g, b = image[..., 0], image[..., 1], image[..., 2]
+    orange = (r > 170) & (g > 110) & (g < 200) & (b < 120) & (r - g > 30)
+    return int((orange & (np.abs(image - before).sum(axis=-1) > 40)).sum())
+
+
+def test_resample_paths_click_keeps_anchors_and_drag_orbits(driven):
+    report, _ = driven
     assert report["clicked"] and report["after_generation"] == report["before_generation"] + 1
     assert report["anchors_before"] == report["anchors_after"]
     assert report["paths_seed_after"] == report["paths_seed_before"] + 1
@@ -90,6 +118,71 @@ def test_resample_paths_click_keeps_anchors_and_drag_orbits(display, tmp_path):
     assert "anchors" not in report["recomputed"] and "paths" in report["recomputed"]
     assert report["orbited"], "dragging in the viewport did not orbit the camera"
     assert Path(report["capture"]).stat().st_size > 0
+
+
+def test_dragging_an_anchor_moves_it_and_replans_only_downstream(driven):
+    d = driven[0]["drag"]
+    assert d["grabbed"], "the press on the anchor's body did not start a drag"
+    assert d["live_fit"] is not None and np.isfinite(d["live_fit"]), "no live validity while dragging"
+    assert "anchors" not in d["recomputed"] and {"paths", "motion"} <= set(d["recomputed"])
+    moved = np.array(d["anchor_after"][:2])
+    assert np.linalg.norm(moved - d["target"][:2]) < 0.05, (moved, d["target"])
+    assert abs((d["anchor_after"][2] - d["target"][2] + np.pi) % (2 * np.pi) - np.pi) < 0.03, "shift+drag yaw"
+    assert d["valid"] and d["paths_before"] != d["paths_after"]
+    # The ghost at the mouse is tinted green (it fits there): green pixels appear around the target.
+    before, during = _image(d["before_png"]), _image(d["during_png"])
+    x, y = (int(v) for v in d["target_px"])
+    win = (slice(max(y - 70, 0), y + 70), slice(max(x - 70, 0), x + 70))
+
+    def green(im):
+        return int(((im[..., 1] - im[..., 0] > 40) & (im[..., 1] - im[..., 2] > 40)).sum())
+
+    assert green(during[win]) > green(before[win]) + 40
+
+
+def test_avoid_stroke_reroutes_the_path_and_shows_the_overlay(driven):
+    p = driven[0]["paint"]
+    assert p["cells"] > 10 and p["mode"] == "avoid"
+    assert p["inside_before"] >= 3, "the stroke did not cross the chosen path"
+    assert p["inside_after"] <= max(2, p["inside_before"] // 4), p
+    assert p["recomputed"] == ["paths", "motion"]
+    assert _new_orange(_image(p["after_png"]), _image(p["before_png"])) > 1200
+
+
+def test_undo_and_redo_restore_requests_and_results_bit_identically(driven):
+    u = driven[0]["undo"]
+    assert u["undo_is_previous"] and u["redo_is_painted"]
+    assert u["paths_undo"] == u["paths_before_paint"] and u["paths_redo"] == u["paths_after_paint"]
+    assert u["recomputed_undo"] == [] and u["recomputed_redo"] == []  # the cache answered both
+    assert u["history"] == 3  # run, resample paths, drag; the stroke is the current request
+
+
+def test_session_reopens_identically_and_bad_files_change_nothing(driven):
+    report, loaded = driven
+    s = report["session_check"]
+    assert loaded["anchors"] == report["final"]["anchors"] and loaded["paths"] == report["final"]["paths"]
+    assert loaded["camera_yaw"] == report["final"]["camera_yaw"]
+    for why in ("corrupt", "version"):
+        assert not s[f"{why}_opened"] and s[f"{why}_unchanged"]
+        assert s[f"{why}_line"].count(". ") == 0 and "nothing was changed" in s[f"{why}_line"], s[f"{why}_line"]
+    assert "version 99" in s["version_line"]
+    assert Path(s["autosave"]).exists() and json.loads(Path(s["autosave"]).read_text())["version"] == 1
+
+
+def test_export_writes_three_formats_and_screenshot_button(driven):
+    e = driven[0]["export"]
+    assert sorted(Path(f).suffix for f in e["files"]) == [".bvh", ".glb", ".npz"]
+    assert all(Path(f).stat().st_size > 1000 for f in e["files"])
+    shot = _image(e["screenshot"])
+    assert shot.shape == (SIZE[1], SIZE[0], 3)
+    assert _new_orange(shot, _image(driven[0]["paint"]["before_png"])) > 1200, "the screenshot misses the mask"
+
+
+def test_cli_session_refuses_a_corrupt_file_in_one_sentence(display, tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{ not json")
+    got = _studio(display, "-m", "app.cli", "studio", "--session", str(bad))
+    assert got.returncode == 2 and "not a scenemotion session" in got.stderr, got.stderr[-2000:]
 
 
 # --- the driven app (runs in its own process) ---------------------------------------------------------
@@ -135,10 +228,173 @@ def _drive(out: Path) -> None:
         report["capture"] = str(out.with_suffix(".png"))
         testing.capture(ctx, report["capture"])
 
+        _edit(ctx, studio, out, report, wait_idle, snapshot)
+
     run_studio(resolve_scene(DEFAULT_SCENE), "sit,stand", samples=2, test_function=test)
+    out.write_text(json.dumps(report))
+
+
+def _screen(studio, xy) -> tuple[float, float]:
+    """Window pixel of the floor point xy (z = 0) in the viewport as it is now."""
+    x0, y0, w, h = studio.viewport.canvas
+    u, v = studio.viewport.orbit.camera().project(np.array([[xy[0], xy[1], 0.0]]), w, h)[0]
+    return float(x0 + u), float(y0 + v)
+
+
+def _edit(ctx, studio, out: Path, report: dict, wait_idle, snapshot) -> None:
+    from imgui_bundle import imgui
+    from imgui_bundle.immapp import testing
+
+    from app.studio.editing import YAW_PER_PX, floor_point
+    from app.studio.history import request_key
+
+    state, vp = studio.state, studio.viewport
+    pipeline = state.worker.pipeline
+
+    # --- drag anchor 1 to a runner-up seat, turning it to that seat's heading with shift -----------
+    vp.orbit.preset("top", vp.bounds, vp.size[0] / vp.size[1])  # the whole floor in view
+    ctx.yield_(3)
+    run = state.run
+    anchor = run.result.chosen_anchors[0]
+    start = np.asarray(anchor.choice.xy, float)
+    targets = [(c.xy, c.yaw) for c in anchor.candidates] + [(a.choice.xy, a.choice.yaw) for a in run.result.anchors[0]]
+    target = next((np.asarray(xy, float), float(yaw)) for xy, yaw in targets
+                  if np.linalg.norm(np.asarray(xy) - start) > 0.4 and np.isfinite(pipeline.anchor_fit(anchor, xy, yaw)))
+    x0, y0, w, h = vp.canvas
+    cam = vp.orbit.camera()
+    proj = cam.project(run.anchor_vertices[0], w, h)
+    grab_px = proj[np.argmin(np.linalg.norm(proj - proj.mean(axis=0), axis=1))]
+    grab_xy = floor_point(cam, *grab_px, w, h)
+    drop = _screen(studio, grab_xy + target[0] - start)
+    d = report["drag"] = {"target": [*map(float, target[0]), target[1]], "target_px": list(_screen(studio, target[0]))}
+    d["before_png"] = str(out.with_name("drag_before.png"))
+    testing.capture(ctx, d["before_png"])
+    d["paths_before"] = snapshot(studio)[1]
+    generation, history = state.generation, len(state.history.past)
+    ctx.mouse_move_to_pos(imgui.ImVec2(x0 + grab_px[0], y0 + grab_px[1]))
+    ctx.mouse_down(0)
+    ctx.yield_(2)
+    d["grabbed"] = vp.editor.drag is not None
+    turn = (target[1] - anchor.choice.yaw + np.pi) % (2 * np.pi) - np.pi
+    ctx.key_down(imgui.Key.mod_shift)
+    ctx.mouse_move_to_pos(imgui.ImVec2(x0 + grab_px[0] + turn / YAW_PER_PX, y0 + grab_px[1]))
+    ctx.key_up(imgui.Key.mod_shift)
+    ctx.mouse_move_to_pos(imgui.ImVec2(*drop))
+    ctx.yield_(8)  # a few frames for the throttled validity probe and the ghost upload
+    d["live_fit"] = vp.editor.drag.fit if vp.editor.drag is not None else None
+    d["during_png"] = str(out.with_name("drag_during.png"))
+    testing.capture(ctx, d["during_png"])
+    ctx.mouse_up(0)
+    wait_idle(ctx, studio, generation)
+    r = state.run.result
+    c = r.chosen_anchors[0].choice
+    d["anchor_after"] = [float(c.xy[0]), float(c.xy[1]), float(c.yaw)]
+    d["valid"], d["recomputed"] = bool(r.anchor_valid[0]), list(r.recomputed)
+    d["paths_after"] = snapshot(studio)[1]
+    assert len(state.history.past) == history + 1
+    dragged = state.committed
+
+    # --- paint an avoid stroke across the middle of the chosen path --------------------------------
+    ctx.set_ref("Viewport")
+    ctx.item_click("**/paint")
+    pts = state.run.result.chosen_paths[0].points
+    mid = pts[len(pts) // 2]
+    tangent = pts[len(pts) // 2 + 3] - pts[len(pts) // 2 - 3]
+    normal = np.array([-tangent[1], tangent[0]]) / np.linalg.norm(tangent)
+    p = report["paint"] = {"mode": vp.editor.paint.mode, "before_png": str(out.with_name("paint_before.png"))}
+    testing.capture(ctx, p["before_png"])
+    generation = state.generation
+    ctx.mouse_move_to_pos(imgui.ImVec2(*_screen(studio, mid - 0.35 * normal)))
+    ctx.mouse_down(0)
+    for t in np.linspace(-0.35, 0.35, 6)[1:]:
+        ctx.mouse_move_to_pos(imgui.ImVec2(*_screen(studio, mid + t * normal)))
+    ctx.mouse_up(0)
+    ctx.item_click("**/paint")  # the tool off again: left drags orbit
+    ctx.mouse_move_to_pos(imgui.ImVec2(x0 + w - 4, y0 + h - 4))  # away from the toolbar: no tooltip
+    mask = state.committed.constraints[0].mask
+    grid = pipeline.planning.grid
+
+    def inside(points) -> int:
+        ij = grid.cell_of(points)
+        return int(mask[ij[:, 0], ij[:, 1]].sum())
+
+    p["cells"], p["inside_before"] = int(mask.sum()), inside(pts)
+    wait_idle(ctx, studio, generation)
+    p["inside_after"] = inside(state.run.result.chosen_paths[0].points)
+    p["recomputed"] = list(state.run.result.recomputed)
+    p["after_png"] = str(out.with_name("paint_after.png"))
+    testing.capture(ctx, p["after_png"])
+    painted = state.committed
+
+    # --- undo (Ctrl+Z) and redo (Ctrl+Shift+Z) ------------------------------------------------------
+    u = report["undo"] = {"paths_before_paint": d["paths_after"], "paths_after_paint": snapshot(studio)[1]}
+    generation = state.generation
+    ctx.key_press(imgui.Key.mod_ctrl | imgui.Key.z)
+    wait_idle(ctx, studio, generation)
+    u["undo_is_previous"] = state.committed is dragged and request_key(state.run.request) == request_key(dragged)
+    u["paths_undo"], u["recomputed_undo"] = snapshot(studio)[1], list(state.run.result.recomputed)
+    generation = state.generation
+    ctx.key_press(imgui.Key.mod_ctrl | imgui.Key.mod_shift | imgui.Key.z)
+    wait_idle(ctx, studio, generation)
+    u["redo_is_painted"] = state.committed is painted and request_key(state.run.request) == request_key(painted)
+    u["paths_redo"], u["recomputed_redo"] = snapshot(studio)[1], list(state.run.result.recomputed)
+    u["history"] = len(state.history.past)
+
+    # --- session: save; corrupt and newer files are refused with the state unchanged ------------------
+    files = studio.files
+    report["session"] = str(out.with_name("session.json"))
+    assert files.save(report["session"])
+    anchors, paths = snapshot(studio)
+    report["final"] = {"anchors": anchors, "paths": paths, "camera_yaw": vp.orbit.yaw}
+    s = report["session_check"] = {}
+    newer = json.loads(Path(report["session"]).read_text())
+    newer["version"] = 99
+    for why, text in (("corrupt", '{"format": "scenemotion-session", "version": 1, "request": {'),
+                      ("version", json.dumps(newer))):
+        bad = out.with_name(f"{why}.json")
+        bad.write_text(text)
+        s[f"{why}_opened"] = files.open(bad)
+        s[f"{why}_line"] = state.log[-1]
+        s[f"{why}_unchanged"] = state.committed is painted
+    files.autosave = out.with_name("autosave.json")
+    files.do_autosave()
+    s["autosave"] = str(files.autosave)
+
+    # --- export the chosen motion and take a window screenshot -----------------------------------------
+    e = report["export"] = {}
+    assert files.export(out.with_name("export"), "motion")
+    for _ in range(20000):
+        if not state.jobs:
+            break
+        ctx.yield_()
+    e["files"] = [str(f) for f in sorted(out.with_name("export").glob("motion.*"))]
+    e["screenshot"] = str(files.screenshot(out.with_name("window.png")))
+    ctx.yield_(3)
+
+
+def _load(session: Path, out: Path) -> None:
+    from app.studio.app import run_studio
+
+    report: dict = {}
+
+    def test(ctx, studio) -> None:
+        for _ in range(20000):
+            if studio.state.run is not None and not studio.state.busy:
+                break
+            ctx.yield_()
+        ctx.yield_(2)  # the session's camera is applied once the viewport exists
+        r = studio.state.run.result
+        report["anchors"] = [[float(v) for v in (*a.choice.xy, a.choice.yaw, a.choice.z)] for a in r.chosen_anchors]
+        report["paths"] = [[float(v) for v in p.points.ravel()] for alts in r.paths for p in alts]
+        report["camera_yaw"] = studio.viewport.orbit.yaw
+
+    run_studio(None, session=session, test_function=test)
     out.write_text(json.dumps(report))
 
 
 if __name__ == "__main__":
     sys.path.insert(0, str(ROOT))
-    _drive(Path(sys.argv[1]))
+    if sys.argv[1] == "--load":
+        _load(Path(sys.argv[2]), Path(sys.argv[3]))
+    else:
+        _drive(Path(sys.argv[1]))

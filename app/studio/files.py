@@ -1,0 +1,235 @@
+"""The File and Edit menus and their dialogs: sessions (save, open, autosave), export of the chosen
+motion, screenshots, undo and redo with their shortcuts.
+
+Exports encode on a background thread (GLB skinning takes a while) and report to the Log; a
+screenshot is read from the window's framebuffer after the UI was drawn and before it is swapped,
+so it shows exactly the frame on screen, UI included.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from imgui_bundle import imgui
+
+from app.studio import session as sessions
+from app.studio.state import StudioState
+from app.studio.viewport import OrbitCamera, Viewport
+from core.errors import UserError
+from core.export.writer import FORMATS, ExportResult, export_motion
+
+CAMERA_FIELDS = ("yaw", "pitch", "distance", "ortho", "ortho_height")
+
+
+def view_of(viewport: Viewport | None, state: StudioState) -> dict:
+    view: dict = {"frame": state.timeline.frame}
+    if viewport is not None:
+        o = viewport.orbit
+        view["camera"] = {"target": [float(v) for v in o.target], **{f: getattr(o, f) for f in CAMERA_FIELDS}}
+    return view
+
+
+def apply_view(view: dict, orbit: OrbitCamera, state: StudioState) -> None:
+    cam = view.get("camera")
+    if isinstance(cam, dict):
+        try:
+            orbit.target = np.asarray(cam["target"], float).reshape(3)
+            for f in CAMERA_FIELDS:
+                setattr(orbit, f, type(getattr(orbit, f))(cam[f]))
+        except (KeyError, TypeError, ValueError):
+            state.say("the session's camera is malformed: the view stays as it is")
+    state.timeline.frame = float(view.get("frame", 0.0))
+
+
+@dataclass
+class Files:
+    state: StudioState
+    viewport: Viewport | None = None
+    dialog: str | None = None  # "save" | "open" | "export" while its window is open
+    session_path: str = "session.json"
+    export_folder: str = "exports"
+    export_stem: str = ""
+    formats: dict[str, bool] = field(default_factory=lambda: {f: True for f in FORMATS})
+    autosave: Path | None = None  # None: scripted runs and tests that did not ask for one
+    pending_screenshot: Path | None = None
+    pending_view: dict | None = None  # a loaded session's camera, applied once the viewport exists
+    _pool: ThreadPoolExecutor = field(default_factory=lambda: ThreadPoolExecutor(1, "scenemotion-export"))
+
+    # --- actions (the menus, shortcuts and tests call these) --------------------------------------
+
+    def session(self) -> sessions.Session | None:
+        r = self.state.committed
+        if r is None:
+            return None
+        return sessions.Session(sessions.scene_reference(self.state.scene), r, view_of(self.viewport, self.state))
+
+    def save(self, path: str | Path) -> bool:
+        s = self.session()
+        if s is None:
+            self.state.say("nothing to save yet: run the pipeline first")
+            return False
+        try:
+            written = sessions.save_session(path, s)
+        except UserError as e:
+            self.state.say(str(e))
+            return False
+        self.state.say(f"session saved to {written}")
+        return True
+
+    def do_autosave(self) -> None:
+        s = self.session()
+        if self.autosave is None or s is None:
+            return
+        try:
+            sessions.save_session(self.autosave, s)
+        except UserError as e:
+            self.state.say(f"autosave failed (the session in the window is intact): {e}")
+
+    def open(self, path: str | Path) -> bool:
+        """Open a session of this window's scene; any problem is one Log line and nothing changes."""
+        try:
+            self.adopt(sessions.load_session(path), path)
+        except UserError as e:
+            self.state.say(str(e))
+            return False
+        return True
+
+    def adopt(self, s: sessions.Session, path: str | Path) -> None:
+        """Make a loaded session the current request (one undo step) and its view the camera's."""
+        here = sessions.scene_reference(self.state.scene)
+        if s.scene != here:
+            raise UserError(f"session {path} is for scene {s.scene!r} and this window shows {here!r}: "
+                            f"open it with `scenemotion studio --session {path}`; nothing was changed.")
+        self.state.show_request(s.request)
+        self.state.commit(s.request, f"opened session {path}")
+        self.pending_view = s.view
+
+    def export(self, folder: str | Path, stem: str, formats: tuple[str, ...] = FORMATS) -> bool:
+        """Write the chosen motion in the background; the Log says which files (or why not)."""
+        run = self.state.run
+        if run is None:
+            self.state.say("nothing to export yet: run the pipeline first")
+            return False
+        motion = run.result.motion
+
+        def done(got: ExportResult) -> str:
+            return "exported " + ", ".join(str(p) for p in got.files.values())
+
+        self.state.later(self._pool.submit(export_motion, motion, folder, stem, formats), done, "export")
+        self.state.say(f"exporting {len(motion)} frames as {', '.join(formats)} to {folder}")
+        return True
+
+    def screenshot(self, path: str | Path | None = None) -> Path:
+        """Save the next frame of the whole window (UI included) as a PNG."""
+        self.pending_screenshot = Path(path or Path(self.export_folder) / time.strftime("screenshot-%Y%m%d-%H%M%S.png"))
+        return self.pending_screenshot
+
+    def before_swap(self) -> None:
+        """Read the finished frame back (hello_imgui's before_swap: the UI is drawn, not yet shown)."""
+        if self.pending_screenshot is None or self.viewport is None:
+            return
+        from app.render.png import save_png
+
+        path, self.pending_screenshot = self.pending_screenshot, None
+        io = imgui.get_io()
+        w = int(io.display_size.x * io.display_framebuffer_scale.x)
+        h = int(io.display_size.y * io.display_framebuffer_scale.y)
+        raw = self.viewport.screen.read(viewport=(0, 0, w, h), components=3)
+        image = np.frombuffer(raw, np.uint8).reshape(h, w, 3)[::-1]  # GL rows are bottom-up
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            save_png(np.ascontiguousarray(image), path)
+            self.state.say(f"screenshot saved to {path}")
+        except (OSError, UserError) as e:
+            self.state.say(f"screenshot not saved to {path}: {e}")
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True)  # an export in progress finishes; its files are never half-written
+
+    # --- menus, shortcuts, dialogs -----------------------------------------------------------------
+
+    def menus(self) -> None:
+        st = self.state
+        if imgui.begin_menu("File"):
+            for label, dialog, tip in (("Open session...", "open", "reopen a saved session of this scene"),
+                                       ("Save session...", "save", "actions, seeds, choices, moves, masks, view"),
+                                       ("Export motion...", "export", "the chosen motion as npz / bvh / glb")):
+                if imgui.menu_item(label, "", False)[0]:
+                    self.dialog = dialog
+                _tip(tip)
+            if imgui.menu_item("Open autosave", "", False, self.autosave is not None)[0]:
+                self.open(self.autosave)
+            _tip(f"the session as it was after the last edit ({self.autosave})")
+            if imgui.menu_item("Screenshot", "", False)[0]:
+                self.screenshot()
+            _tip(f"save the window as a PNG in {self.export_folder}")
+            imgui.end_menu()
+        if imgui.begin_menu("Edit"):
+            if imgui.menu_item("Undo", "Ctrl+Z", False, bool(st.history.past))[0]:
+                st.undo()
+            if imgui.menu_item("Redo", "Ctrl+Shift+Z / Ctrl+Y", False, bool(st.history.future))[0]:
+                st.redo()
+            imgui.end_menu()
+
+    def shortcuts(self) -> None:
+        if imgui.get_io().want_text_input:  # a text field has its own undo
+            return
+        ctrl, shift = imgui.Key.mod_ctrl, imgui.Key.mod_shift
+        if imgui.is_key_chord_pressed(ctrl | imgui.Key.z):
+            self.state.undo()
+        elif imgui.is_key_chord_pressed(ctrl | shift | imgui.Key.z) or imgui.is_key_chord_pressed(ctrl | imgui.Key.y):
+            self.state.redo()
+
+    def dialogs(self) -> None:
+        if self.dialog is None:
+            return
+        titles = {"save": "Save session", "open": "Open session", "export": "Export motion"}
+        vp = imgui.get_main_viewport()
+        imgui.set_next_window_pos(vp.get_center(), imgui.Cond_.appearing, imgui.ImVec2(0.5, 0.5))
+        opened, keep = imgui.begin(titles[self.dialog], True, imgui.WindowFlags_.always_auto_resize
+                                   | imgui.WindowFlags_.no_collapse | imgui.WindowFlags_.no_docking)
+        if opened:
+            imgui.set_next_item_width(imgui.get_font_size() * 24)
+            if self.dialog == "export":
+                self._export_fields()
+            else:
+                _, self.session_path = imgui.input_text("file", self.session_path)
+                _tip("a .json session file")
+                if imgui.button("Save" if self.dialog == "save" else "Open"):
+                    done = self.save(self.session_path) if self.dialog == "save" else self.open(self.session_path)
+                    keep = keep and not done
+            imgui.same_line()
+            if imgui.button("Cancel"):
+                keep = False
+        imgui.end()
+        if not keep:
+            self.dialog = None
+
+    def _export_fields(self) -> None:
+        _, self.export_folder = imgui.input_text("folder", self.export_folder)
+        _tip("created if it does not exist")
+        if not self.export_stem and self.state.run is not None:
+            self.export_stem = f"{self.state.scene.name}_{'-'.join(self.state.run.request.actions)}"
+        imgui.set_next_item_width(imgui.get_font_size() * 24)
+        _, self.export_stem = imgui.input_text("name", self.export_stem)
+        _tip("files are folder/name.npz, .bvh, .glb")
+        for f in FORMATS:
+            _, self.formats[f] = imgui.checkbox(f, self.formats[f])
+            imgui.same_line()
+        imgui.new_line()
+        chosen = tuple(f for f, on in self.formats.items() if on)
+        imgui.begin_disabled(not chosen or self.state.run is None)
+        if imgui.button("Export"):
+            if self.export(self.export_folder, self.export_stem, chosen):
+                self.dialog = None
+        imgui.end_disabled()
+        _tip("npz: AMASS-style SMPL-X keys; bvh: skeleton animation; glb: skinned body")
+
+
+def _tip(text: str) -> None:
+    if imgui.is_item_hovered():
+        imgui.set_tooltip(text)
