@@ -25,7 +25,7 @@ import torch
 from core.anchors.optimise import OptimiseConfig
 from core.anchors.placement import PlacementScene, score_at
 from core.anchors.stage import PlacedAnchor, parse_actions, place_anchors
-from core.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle, rotation_z
+from core.body.rotations import matrix_to_axis_angle, rotation_z
 from core.data.motion import FPS, Motion
 from core.errors import UserError
 from core.planning.constraints import Constraint
@@ -366,6 +366,3 @@ class Pipeline:
         m.meta = {"generator": "core.pipeline", "actions": list(request.actions), "segments": len(parts)}
         return m
 
-
-__all__ = ["AnchorEdit", "Cancelled", "Models", "Pipeline", "Progress", "Request", "Result", "StageSettings",
-           "axis_angle_to_matrix"]
