@@ -96,7 +96,8 @@ def bench_anny(repeat: int) -> BenchResult:
 
 BENCHMARKS = (bench_sdf, bench_walkability, bench_anny)
 # Each stage keeps its benchmarks beside the others in a module of its own exposing BENCHMARKS.
-STAGE_MODULES = ("app.bench_anchors", "app.bench_paths", "app.bench_mapper", "app.bench_motion", "app.bench_pipeline")
+STAGE_MODULES = ("app.bench_anchors", "app.bench_paths", "app.bench_mapper", "app.bench_motion", "app.bench_pipeline",
+                 "app.bench_studio")
 
 
 def all_benchmarks() -> list[Callable[[int], BenchResult]]:

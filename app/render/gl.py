@@ -20,11 +20,15 @@ def create_offscreen_context() -> moderngl.Context:
         ) from exc
 
 
-def load_program(ctx: moderngl.Context, name: str, defines: dict | None = None) -> moderngl.Program:
-    """Compile `shaders/{name}.vert` + `shaders/{name}.frag`, with `#define KEY VALUE` lines after `#version`."""
+def load_program(ctx: moderngl.Context, name: str, defines: dict | None = None,
+                 vertex: str | None = None) -> moderngl.Program:
+    """Compile `shaders/{name}.vert` + `shaders/{name}.frag`, with `#define KEY VALUE` lines after `#version`.
+
+    `vertex` names another vertex shader for the same fragment shader (`skinned` for `mesh`).
+    """
     sources = []
-    for ext in ("vert", "frag"):
-        path = SHADERS / f"{name}.{ext}"
+    for stem, ext in ((vertex or name, "vert"), (name, "frag")):
+        path = SHADERS / f"{stem}.{ext}"
         if not path.is_file():
             raise FileNotFoundError(f"shader source {path} is missing; the checkout is incomplete.")
         sources.append(_with_defines(path.read_text(), defines or {}))

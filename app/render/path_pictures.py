@@ -42,7 +42,7 @@ def path_colors(k: int) -> np.ndarray:
     return np.array([colorsys.hls_to_rgb(h, 0.45 if i % 2 == 0 else 0.58, 0.85) for i, h in enumerate(hues)])
 
 
-def _arrowheads(points: np.ndarray, z: float, size: float, every: float) -> tuple[np.ndarray, np.ndarray]:
+def arrowheads(points: np.ndarray, z: float, size: float, every: float) -> tuple[np.ndarray, np.ndarray]:
     """Flat triangles pointing along a polyline every `every` metres: (V, 3) vertices, (F, 3) faces."""
     seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
@@ -92,7 +92,7 @@ def paths_picture(scene: Scene, grid: FloorGrid, walkable: np.ndarray, paths: Se
                 continue
             z = PATH_Z + 0.002 * k  # later paths on top, no z-fighting where they share a lane
             items.append(LineRenderable(ctx, np.column_stack([pts, np.full(len(pts), z)]), np.asarray(color), wide))
-            verts, faces = _arrowheads(pts, z + 0.001, 3.0 * width, ARROW_EVERY)
+            verts, faces = arrowheads(pts, z + 0.001, 3.0 * width, ARROW_EVERY)
             items.append(MeshRenderable(ctx, verts, faces, np.asarray(color), flat=True))
         top = PATH_Z + 0.002 * len(lines) + 0.01
         for center, color in ((start_xy, START_COLOR), (goal_xy, GOAL_COLOR)):

@@ -10,7 +10,8 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
-from app.render.gl import load_program, mat4_bytes
+from app.render.gl import _with_defines, load_program, mat4_bytes
+from core.paths import SHADERS
 
 OPAQUE, OVERLAY, TRANSLUCENT = 0, 1, 2
 
@@ -61,11 +62,13 @@ class MeshRenderable:
     `colors` is (V, 3) or (V, 4), or one (3,) / (4,) colour for the whole mesh.
     `flat=True` shades each face crisply without duplicating vertices; otherwise normals are smooth.
     `cut` marks vertices whose fragments vanish above the `cut_height` given to `draw`.
+    `closed=True` says the surface is closed with outward counter-clockwise winding (a body): its back
+    faces are culled, which changes nothing visible and saves llvmpipe about a third of a body's cost.
     """
 
     def __init__(self, ctx: moderngl.Context, vertices: np.ndarray, faces: np.ndarray,
-                 colors: np.ndarray, flat: bool = False, cut: np.ndarray | None = None) -> None:
-        self.ctx, self.flat = ctx, flat
+                 colors: np.ndarray, flat: bool = False, cut: np.ndarray | None = None, closed: bool = False) -> None:
+        self.ctx, self.flat, self.closed = ctx, flat, closed
         self._faces = np.ascontiguousarray(faces, dtype=np.int32)
         vertices = _f32(vertices)
         self._count = len(vertices)
@@ -73,7 +76,7 @@ class MeshRenderable:
         if cut is not None and np.shape(cut) != (self._count,):
             raise ValueError(f"cut must be ({self._count},) bool, got shape {np.shape(cut)}.")
         defines = {key: 1 for key, on in (("FLAT", flat), ("CUT", cut is not None)) if on}
-        self.prog = load_program(ctx, "mesh", defines)
+        self.prog = self._program(ctx, defines)
         self.translucent = bool((rgba[:, 3] < 1.0).any())
         self.vbo_pos = ctx.buffer(vertices.tobytes())
         self.vbo_color = ctx.buffer(rgba.tobytes())
@@ -86,8 +89,15 @@ class MeshRenderable:
         if cut is not None:
             self.vbo_cut = ctx.buffer(_f32(np.asarray(cut, bool)).tobytes())
             content.append((self.vbo_cut, "1f", "in_cut"))
-        self.vao = ctx.vertex_array(self.prog, content, index_buffer=self.ibo, index_element_size=4)
+        self.vao = ctx.vertex_array(self.prog, content + self._more_attributes(ctx), index_buffer=self.ibo,
+                                    index_element_size=4)
         self.center = vertices.mean(axis=0) if self._count else np.zeros(3, np.float32)
+
+    def _program(self, ctx: moderngl.Context, defines: dict) -> moderngl.Program:
+        return load_program(ctx, "mesh", defines)
+
+    def _more_attributes(self, ctx: moderngl.Context) -> list:
+        return []  # a subclass's extra per-vertex buffers, as vertex_array content
 
     @property
     def draw_order(self) -> int:
@@ -117,10 +127,14 @@ class MeshRenderable:
             self.prog["u_cut_height"].value = min(float(cut_height), 3.0e38)  # GLSL has no inf literal
         if "u_eye" in self.prog:
             self.prog["u_eye"].value = tuple(eye_position(view))
+        if self.closed:
+            self.ctx.enable(moderngl.CULL_FACE)  # glCullFace's default: back faces
         if self.translucent:
             self._render_nearest_layer()
         else:
             self.vao.render(moderngl.TRIANGLES)
+        if self.closed:
+            self.ctx.disable(moderngl.CULL_FACE)
 
     def _render_nearest_layer(self) -> None:
         # Depth first (alpha 0 blends to nothing), then colour only where the depth matches, so a ghost
@@ -137,6 +151,77 @@ class MeshRenderable:
         for obj in (self.vao, self.vbo_pos, self.vbo_color, self.vbo_cut, self.vbo_normal, self.ibo, self.prog):
             if obj is not None:
                 obj.release()
+
+
+class SkinnedMeshRenderable(MeshRenderable):
+    """A MeshRenderable in its bind pose, posed on the GPU by linear blend skinning (shaders/skinned.vert).
+
+    `joints` / `weights` are (V, K <= 4) influences per vertex (weights summing to 1), as in
+    core.export.skin.SkinBinding; `pose(skin)` takes one frame's (J, 4, 4) skinning matrices (joint world
+    transform @ inverse bind), which are all that is uploaded per frame. Smooth shading, no cut-away.
+    """
+
+    def __init__(self, ctx: moderngl.Context, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray,
+                 joints: np.ndarray, weights: np.ndarray, num_joints: int, closed: bool = False) -> None:
+        count, k = np.shape(weights)
+        if np.shape(joints) != (count, k) or k > 4 or count != len(vertices):
+            raise ValueError(f"joints {np.shape(joints)} and weights {np.shape(weights)} must be (V, K <= 4) "
+                             f"for {len(vertices)} vertices.")
+        if len(joints) and (np.min(joints) < 0 or np.max(joints) >= num_joints):
+            raise ValueError(f"joint indices must lie in [0, {num_joints}).")
+        pad = ((0, 0), (0, 4 - k))
+        self._ids = np.ascontiguousarray(np.pad(joints, pad), dtype=np.int32)
+        self._weights = _f32(np.pad(weights, pad))
+        self.num_joints = num_joints
+        self._bind_center = np.append(np.mean(vertices, axis=0) if len(vertices) else np.zeros(3), 1.0)
+        self._feedback = None
+        super().__init__(ctx, vertices, faces, colors, closed=closed)
+        self.pose(np.tile(np.eye(4, dtype=np.float32), (num_joints, 1, 1)))
+
+    def _program(self, ctx: moderngl.Context, defines: dict) -> moderngl.Program:
+        return load_program(ctx, "mesh", {**defines, "NUM_JOINTS": self.num_joints}, vertex="skinned")
+
+    def _more_attributes(self, ctx: moderngl.Context) -> list:
+        self.vbo_ids, self.vbo_weights = ctx.buffer(self._ids.tobytes()), ctx.buffer(self._weights.tobytes())
+        return [(self.vbo_ids, "4i", "in_joint_ids"), (self.vbo_weights, "4f", "in_weights")]
+
+    def pose(self, skin: np.ndarray) -> None:
+        """One frame's (J, 4, 4) skinning matrices (row-major math layout, as mat4_bytes takes them)."""
+        skin = np.asarray(skin, dtype=np.float32)
+        if skin.shape != (self.num_joints, 4, 4):
+            raise ValueError(f"pose needs ({self.num_joints}, 4, 4) matrices, got {skin.shape}.")
+        self._skin_bytes = np.ascontiguousarray(skin.transpose(0, 2, 1)).tobytes()  # column-major, per joint
+        self.center = (skin[0] @ self._bind_center)[:3]  # follows the root joint
+
+    def draw(self, view: np.ndarray, proj: np.ndarray, cut_height: float = float("inf")) -> None:
+        self.prog["u_joints"].write(self._skin_bytes)
+        super().draw(view, proj, cut_height)
+
+    def skinned_vertices(self) -> np.ndarray:
+        """(V, 3) the posed vertices as the GPU computes them, read back by transform feedback (for tests, picking)."""
+        if self._feedback is None:
+            src = (SHADERS / "skinned.vert").read_text()
+            prog = self.ctx.program(vertex_shader=_with_defines(src, {"NUM_JOINTS": self.num_joints}),
+                                    varyings=["v_world"])
+            vao = self.ctx.vertex_array(prog, [(self.vbo_pos, "3f", "in_position"),
+                                               (self.vbo_ids, "4i", "in_joint_ids"),
+                                               (self.vbo_weights, "4f", "in_weights")], skip_errors=True)
+            # A draw needs a complete framebuffer even with nothing rasterised (EGL contexts have none).
+            target = self.ctx.simple_framebuffer((1, 1))
+            self._feedback = (prog, vao, self.ctx.buffer(reserve=max(self._count, 1) * 12), target)
+        prog, vao, out, target = self._feedback
+        prog["u_joints"].write(self._skin_bytes)
+        previous = self.ctx.fbo
+        target.use()
+        vao.transform(out, moderngl.POINTS, vertices=self._count)
+        if previous is not None and not isinstance(previous.mglo, moderngl.InvalidObject):  # still alive
+            previous.use()
+        return np.frombuffer(out.read(), np.float32).reshape(-1, 3)[:self._count].copy()
+
+    def release(self) -> None:
+        for obj in (self.vbo_ids, self.vbo_weights, *(self._feedback or ())):
+            obj.release()
+        super().release()
 
 
 class GridOverlay:

@@ -6,7 +6,7 @@ import moderngl
 import numpy as np
 
 from app.render.palette import class_color, semantic_colors, viridis
-from app.render.renderables import GridOverlay, MeshRenderable
+from app.render.renderables import GridOverlay, MeshRenderable, SkinnedMeshRenderable
 from core.scene import labels as L
 from core.scene.grid import FloorGrid
 from core.scene.scene import Scene
@@ -38,7 +38,14 @@ def mask_overlay(ctx: moderngl.Context, grid: FloorGrid, mask: np.ndarray, on=WA
 
 
 def body_mesh(ctx: moderngl.Context, vertices: np.ndarray, faces: np.ndarray, color=BODY_COLOR) -> MeshRenderable:
-    return MeshRenderable(ctx, vertices, faces, np.asarray(color, np.float32))
+    """A body (Anny's closed display mesh), back faces culled."""
+    return MeshRenderable(ctx, vertices, faces, np.asarray(color, np.float32), closed=True)
+
+
+def skinned_body_mesh(ctx: moderngl.Context, binding, color=BODY_COLOR) -> SkinnedMeshRenderable:
+    """A core.export.skin.SkinBinding drawn with GPU skinning; pose it per frame with `.pose(skin)`."""
+    return SkinnedMeshRenderable(ctx, binding.vertices, binding.faces, np.asarray(color, np.float32),
+                                 binding.joints, binding.weights, len(binding.bind), closed=True)
 
 
 IMPOSSIBLE_RGBA = (90, 90, 90, 70)  # heatmap cells where nothing is possible

@@ -34,8 +34,8 @@ MASK_RGBA = {"avoid": (255, 140, 0, 140), "block": (140, 0, 60, 170)}
 DRAG_HINT = "drag an anchor body to move it; shift+drag turns it; release to re-plan (Ctrl+Z undoes)"
 
 
-def floor_point(cam: Camera, px: float, py: float, w: int, h: int) -> np.ndarray | None:
-    """World x, y where the ray through pixel (px, py) of a w x h view meets z = 0 (None: it does not)."""
+def floor_point(cam: Camera, px: float, py: float, w: int, h: int, z: float = 0.0) -> np.ndarray | None:
+    """World x, y where the ray through pixel (px, py) of a w x h view meets the plane `z` (None: it does not)."""
     inv = np.linalg.inv(cam.projection_matrix(w / h).astype(float) @ cam.view_matrix().astype(float))
     ndc = np.array([2 * px / w - 1, 1 - 2 * py / h])
     near, far = (inv @ np.array([*ndc, z, 1.0]) for z in (-1.0, 1.0))
@@ -43,7 +43,7 @@ def floor_point(cam: Camera, px: float, py: float, w: int, h: int) -> np.ndarray
     d = far - near
     if abs(d[2]) < 1e-9:
         return None
-    t = -near[2] / d[2]
+    t = (z - near[2]) / d[2]
     return None if t < 0 else (near + t * d)[:2]
 
 

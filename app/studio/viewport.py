@@ -18,22 +18,25 @@ from imgui_bundle import imgui
 from app.render.camera import Camera
 from app.render.offscreen import draw_sequence
 from app.render.palette import viridis
-from app.render.path_pictures import path_colors
+from app.render.path_pictures import ARROW_EVERY, arrowheads, path_colors
 from app.render.pictures import ACTION_COLORS, GHOST_ALPHA
-from app.render.renderables import GridOverlay, LineRenderable
-from app.render.views import BODY_COLOR, body_mesh, heatmap_overlay, scene_mesh
+from app.render.renderables import GridOverlay, LineRenderable, MeshRenderable
+from app.render.views import BODY_COLOR, body_mesh, heatmap_overlay, scene_mesh, skinned_body_mesh
 from app.studio.editing import DRAG_HINT, MASK_RGBA, Editor, floor_point, masks_of
 from app.studio.state import StudioState
+from core.data.motion import FPS
 
 BACKGROUND = (0.93, 0.94, 0.96)
 PRESETS = ("three_quarter", "top", "front", "side")
 TOP_PITCH = math.radians(89.9)  # exactly 90 degrees has no "up" on screen
 PATH_Z = 0.03  # paths float just above the floor, below any seat
 PATH_WIDTH, CHOSEN_PATH_WIDTH = 0.045, 0.1
+ARROW_SIZE = 2.0  # direction arrowheads, in path widths
 OTHER_PATH_ALPHA = 0.6
 INVALID_COLOR = (0.85, 0.15, 0.15)  # an anchor an edit put where its pose does not fit
 HEATMAP_ABOVE_CUT = 0.05  # the heatmap floats above the wall cut so no furniture hides a seat's cells
 MASK_Z = 0.02  # painted masks lie between the floor and the paths
+HOVER_RADIUS = 0.2  # m: how near a path the mouse must be for its tooltip
 
 
 @dataclass
@@ -85,6 +88,53 @@ class OrbitCamera:
         factor = 0.88 ** wheel
         self.distance = float(np.clip(self.distance * factor, 0.3, 80.0))
         self.ortho_height = float(np.clip(self.ortho_height * factor, 0.3, 80.0))
+
+
+def _polyline_distance(points: np.ndarray, xy: np.ndarray) -> tuple[float, int]:
+    """Distance from `xy` to an (N, 2) polyline, and the index of the point nearest to the closest spot."""
+    a, b = points[:-1], points[1:]
+    d = b - a
+    t = np.clip(np.sum((xy - a) * d, axis=1) / np.maximum(np.sum(d * d, axis=1), 1e-12), 0.0, 1.0)
+    dist = np.linalg.norm(a + t[:, None] * d - xy, axis=1)
+    k = int(np.argmin(dist))
+    return float(dist[k]), k + int(t[k] > 0.5)
+
+
+def hover_lines(state: StudioState, cam: Camera, px: float, py: float, w: int, h: int,
+                heatmap_z: float | None) -> list[str]:
+    """What the tooltip says about the spot under the mouse: the heatmap cell's score (when the heatmap is
+    shown, floating at `heatmap_z`), the nearest path's length and cost, and the motion frame at which
+    the body passes there."""
+    lines = []
+    if heatmap_z is not None:
+        heat = state.heatmap
+        xy = floor_point(cam, px, py, w, h, z=heatmap_z)
+        if xy is not None:
+            j, i = (int(v) for v in np.floor((xy - np.asarray(heat.grid.origin)) / heat.grid.cell))
+            if 0 <= i < heat.values.shape[0] and 0 <= j < heat.values.shape[1]:
+                v = heat.values[i, j]
+                lines.append(f"{heat.action} validity at cell ({i}, {j}): "
+                             + (f"{v:.3g}" if np.isfinite(v) else "nothing fits"))
+    run = state.run
+    xy = floor_point(cam, px, py, w, h, z=PATH_Z) if run is not None and state.show_paths else None
+    if xy is not None:
+        near = []
+        for i, alternatives in enumerate(run.result.paths):
+            if ("path", i) in state.hidden:
+                continue
+            for k, p in enumerate(alternatives):
+                if len(p.points) >= 2:
+                    near.append((_polyline_distance(np.asarray(p.points, float), xy)[0], i, k, p))
+        if near and min(near, key=lambda n: n[0])[0] <= HOVER_RADIUS:
+            _, i, k, p = min(near, key=lambda n: n[0])
+            chosen = " (chosen)" if k == run.request.paths.chosen(i) else ""
+            lines.append(f"path {i + 1}, sample {k + 1}{chosen}: {p.length:.2f} m, cost {p.cost:.1f}")
+            trans = np.asarray(run.result.motion.trans, float)
+            if state.show_body and len(trans) >= 2:
+                dist, f = _polyline_distance(trans[:, :2], xy)
+                if dist <= HOVER_RADIUS:
+                    lines.append(f"the body passes here at frame {f} ({f / FPS:.2f} s) of {len(trans)}")
+    return lines
 
 
 def _u32(rgb, alpha: float = 1.0) -> int:
@@ -147,10 +197,10 @@ class Viewport:
                 impossible=(0, 0, 0, 0)))
         self._sync_edits(state)
         if state.run is not None and "body" in self.items:
-            frames = state.run.frames
-            f = int(np.clip(round(state.timeline.frame), 0, len(frames) - 1))
+            skin = state.run.skin
+            f = int(np.clip(round(state.timeline.frame), 0, len(skin) - 1))
             if f != self._frame_shown:
-                self.items["body"].update(vertices=frames[f])
+                self.items["body"].pose(skin[f])  # 22 matrices; the GPU skins the mesh
                 self._frame_shown = f
 
     def _sync_edits(self, state: StudioState) -> None:
@@ -189,7 +239,7 @@ class Viewport:
             color = ACTION_COLORS[a.choice.action] if r.anchor_valid[i] else INVALID_COLOR
             self.register(f"anchor/{i}", "anchors", body_mesh(self.ctx, verts, faces, color), ("anchor", i))
         for k, g in enumerate(run.ghosts):
-            self.register(f"ghost/{k}", "ghosts", body_mesh(self.ctx, g.vertices, faces,
+            self.register(f"ghost/{k}", "ghosts", body_mesh(self.ctx, g.vertices, run.ghost_faces,
                                                             (*ACTION_COLORS[g.action], GHOST_ALPHA)),
                           ("anchor", g.anchor))
         colors = path_colors(max(run.request.paths.samples, 1))
@@ -202,9 +252,12 @@ class Viewport:
                 z = PATH_Z + (0.01 if on_top else 0.002 * k)  # no z-fighting where lanes overlap
                 pts = np.column_stack([p.points, np.full(len(p.points), z)])
                 rgba = np.array([*colors[k], 1.0 if on_top else OTHER_PATH_ALPHA])
-                self.register(f"path/{i}/{k}", "paths", LineRenderable(
-                    self.ctx, pts, rgba, CHOSEN_PATH_WIDTH if on_top else PATH_WIDTH), ("path", i))
-        self.register("body", "body", body_mesh(self.ctx, run.frames[0], faces, BODY_COLOR))
+                width = CHOSEN_PATH_WIDTH if on_top else PATH_WIDTH
+                self.register(f"path/{i}/{k}", "paths", LineRenderable(self.ctx, pts, rgba, width), ("path", i))
+                verts, tris = arrowheads(p.points, z + 0.001, ARROW_SIZE * width, ARROW_EVERY)
+                self.register(f"arrows/{i}/{k}", "paths", MeshRenderable(self.ctx, verts, tris, rgba, flat=True),
+                              ("path", i))
+        self.register("body", "body", skinned_body_mesh(self.ctx, run.binding))
         self._frame_shown = -1
 
     def visible(self, state: StudioState) -> list:
@@ -262,6 +315,7 @@ class Viewport:
                  | imgui.ButtonFlags_.mouse_button_middle)
         imgui.invisible_button("viewport_canvas", imgui.ImVec2(w, h), flags)
         self._mouse(state, h)
+        self._hover_tooltip(state)
         self._legend(state, origin, w, h)
         self._brush_outline(state)
 
@@ -308,6 +362,18 @@ class Viewport:
                 self.orbit.pan(dx, dy, height_px)
         if imgui.is_item_hovered() and io.mouse_wheel != 0.0:
             self.orbit.zoom(io.mouse_wheel)
+
+    def _hover_tooltip(self, state: StudioState) -> None:
+        """Cell score, path length and cost, frame: once the mouse rests on the view and nothing is dragged."""
+        if imgui.is_item_active() or not imgui.is_item_hovered(imgui.HoveredFlags_.delay_normal
+                                                               | imgui.HoveredFlags_.no_shared_delay):
+            return
+        io, (x0, y0, w, h) = imgui.get_io(), self.canvas
+        heat = self.items.get("heatmap")
+        z = float(heat.center[2]) if heat is not None and any(r is heat for r in self.visible(state)) else None
+        lines = hover_lines(state, self.orbit.camera(), io.mouse_pos.x - x0, io.mouse_pos.y - y0, w, h, z)
+        if lines:
+            imgui.set_tooltip("\n".join(lines))
 
     def _brush_outline(self, state: StudioState) -> None:
         """The brush's footprint on the floor under the mouse, while the paint tool is on."""

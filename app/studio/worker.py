@@ -3,7 +3,8 @@
 The UI submits jobs and polls for what came back once per frame. A new run supersedes the pending
 one and cancels the one in progress (through the pipeline's cancel Event), so dragging a seed slider
 never queues a backlog. Everything the viewport needs that costs more than a frame (posing every
-motion frame of the display mesh, the ghost bodies, a heatmap) is computed here too.
+motion frame's skinning matrices, the ghost bodies, a heatmap) is computed here too. The animated body
+is skinned on the GPU (app.render.renderables.SkinnedMeshRenderable): only 22 matrices change per frame.
 """
 
 from __future__ import annotations
@@ -17,13 +18,16 @@ import torch
 
 from core.anchors.placement import placed_vertices
 from core.errors import UserError
+from core.export.skin import SkinBinding, anny_skin_binding, skinning_matrices
 from core.pipeline import Cancelled, Pipeline, Progress, Request, Result
 from core.scene.grid import FloorGrid
 from core.scene.scene import Scene
 
-POSE_CHUNK = 32  # frames posed per Anny call (a batch is ~5x cheaper per frame than one at a time)
 GHOSTS_PER_ANCHOR = 5
 GHOST_MIN_DISTANCE = 0.25  # m: a candidate this close to the chosen anchor would hide inside it
+# Translucent ghosts use Anny's coarse mesh (1.2k vertices, 11x fewer triangles than the display mesh):
+# they look the same at a ghost's alpha and size, and each costs llvmpipe two passes.
+GHOST_TOPOLOGY = "scoring"
 HEATMAP_POSES = 8  # as `scenemotion render --show heatmap`: best over a few poses shows every usable seat
 
 
@@ -31,7 +35,7 @@ HEATMAP_POSES = 8  # as `scenemotion render --show heatmap`: best over a few pos
 class Ghost:
     anchor: int
     action: str
-    vertices: np.ndarray  # (V, 3) display mesh, world
+    vertices: np.ndarray  # (V, 3) GHOST_TOPOLOGY mesh, world
 
 
 @dataclass(frozen=True)
@@ -42,8 +46,10 @@ class RunDelivery:
     result: Result
     anchor_vertices: list[np.ndarray]  # per chosen anchor, (V, 3) display mesh, world
     ghosts: list[Ghost]  # the other alternatives and runner-up candidates
-    frames: np.ndarray  # (T, V, 3) float32 display mesh of every motion frame
+    skin: np.ndarray  # (T, 22, 4, 4) float32 skinning matrices of every motion frame (see core.export.skin)
+    binding: SkinBinding  # the display mesh in its bind pose, with its joints and weights
     faces: np.ndarray  # (F, 3) display mesh triangles
+    ghost_faces: np.ndarray  # (F', 3) GHOST_TOPOLOGY mesh triangles
 
 
 @dataclass(frozen=True)
@@ -60,16 +66,14 @@ class Failure:
     message: str
 
 
-def _pose_frames(result: Result) -> tuple[np.ndarray, np.ndarray]:
+def _skin_frames(result: Result) -> tuple[np.ndarray, SkinBinding]:
+    """Every frame's skinning matrices: forward kinematics only, milliseconds for a whole motion."""
     from core.body.anny_body import anny_body
 
-    body, motion = anny_body(), result.motion
-    chunks = []
-    with torch.no_grad():
-        for start in range(0, len(motion), POSE_CHUNK):
-            sel = np.arange(start, min(start + POSE_CHUNK, len(motion)))
-            chunks.append(body.forward(motion.pose(sel), topology="display").vertices.numpy().astype(np.float32))
-    return np.concatenate(chunks), body.faces("display").numpy()
+    binding, motion = anny_skin_binding(), result.motion
+    pose = motion.pose()
+    skin = skinning_matrices(binding, pose.trans.numpy(), pose.rotations.numpy(), anny_body().skeleton())
+    return skin.astype(np.float32), binding
 
 
 def _ghosts(request: Request, result: Result) -> list[Ghost]:
@@ -84,7 +88,7 @@ def _ghosts(request: Request, result: Result) -> list[Ghost]:
             if len(kept) > GHOSTS_PER_ANCHOR or min(np.linalg.norm(xy - p) for p in kept) < GHOST_MIN_DISTANCE:
                 continue
             kept.append(xy)
-            out.append(Ghost(i, c.action, placed_vertices(body, c.xy, c.yaw, c.z)))
+            out.append(Ghost(i, c.action, placed_vertices(body, c.xy, c.yaw, c.z, topology=GHOST_TOPOLOGY)))
     return out
 
 
@@ -170,9 +174,12 @@ class Worker:
         if self._cancel.is_set():
             return None
         anchors = [placed_vertices(a.body, a.choice.xy, a.choice.yaw, a.choice.z) for a in result.chosen_anchors]
-        self.progress = Progress("posing", 0, 1, f"{len(result.motion)} frames")
-        frames, faces = _pose_frames(result)
-        return RunDelivery(request, result, anchors, _ghosts(request, result), frames, faces)
+        self.progress = Progress("skinning", 0, 1, f"{len(result.motion)} frames")
+        skin, binding = _skin_frames(result)
+        from core.body.anny_body import anny_body
+
+        return RunDelivery(request, result, anchors, _ghosts(request, result), skin, binding, binding.faces,
+                           anny_body().faces(GHOST_TOPOLOGY).numpy())
 
     def _do_heatmap(self, action: str, seed: int) -> HeatmapDelivery:
         from core.anchors.stage import validity_heatmap

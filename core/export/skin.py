@@ -23,7 +23,7 @@ import torch
 
 from core.body.anny_body import BONE_MAP, TOPOLOGIES, _anny_model, anny_body
 from core.body.model import Phenotype
-from core.body.skeleton import INDEX, JOINTS, NUM_JOINTS, SMPL_TO_WORLD
+from core.body.skeleton import INDEX, JOINTS, NUM_JOINTS, SMPL_TO_WORLD, Skeleton
 
 
 @dataclass(frozen=True)
@@ -76,3 +76,24 @@ def anny_skin_binding(phenotype: Phenotype = Phenotype(), max_influences: int = 
     bind[:, :3, 3] = [heads[[labels.index(b) for b in BONE_MAP[j]]].mean(0) for j in JOINTS]
     return SkinBinding(ref["vertices"][0].double().numpy(), model.faces.numpy().astype(np.int64),
                        joints, weights, bind)
+
+
+def skinning_matrices(binding: SkinBinding, trans: np.ndarray, rotations: np.ndarray,
+                      skeleton: Skeleton) -> np.ndarray:
+    """(T, 22, 4, 4) bind-to-posed transforms per frame: joint world transform @ inverse(bind).
+
+    trans (T, 3) and rotations (T, 22, 3, 3) as in core.body.model.Pose; the joint world transforms are
+    `skeleton.forward_kinematics`'s (Z-up world, metres), so `linear_blend_skinning` of the result lands
+    on Anny's posed display mesh (the same transforms the GLB's animation and inverse bind matrices give).
+    """
+    pos, glob = skeleton.forward_kinematics(torch.as_tensor(np.asarray(trans), dtype=torch.float64),
+                                            torch.as_tensor(np.asarray(rotations), dtype=torch.float64))
+    world = np.tile(np.eye(4), (*pos.shape[:-1], 1, 1))
+    world[..., :3, :3], world[..., :3, 3] = glob.numpy(), pos.numpy()
+    return world @ np.linalg.inv(binding.bind)
+
+
+def linear_blend_skinning(binding: SkinBinding, skin: np.ndarray) -> np.ndarray:
+    """(V, 3) vertices for one frame's (22, 4, 4) skinning matrices (the math of shaders/skinned.vert)."""
+    blended = np.einsum("vk,vkij->vij", binding.weights, skin[binding.joints])
+    return np.einsum("vij,vj->vi", blended[:, :3, :3], binding.vertices) + blended[:, :3, 3]

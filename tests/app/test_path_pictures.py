@@ -47,10 +47,10 @@ def test_each_path_and_the_mask_are_visible(studio, tmp_path):
 
 
 def test_arrowheads_are_drawn(studio):
-    from app.render.path_pictures import _arrowheads
+    from app.render.path_pictures import arrowheads
 
     pts = np.linspace([0.0, 0.0], [3.0, 0.0], 61)
-    verts, faces = _arrowheads(pts, 1.0, 0.1, 0.6)
+    verts, faces = arrowheads(pts, 1.0, 0.1, 0.6)
     assert len(faces) == 5 and verts.shape == (15, 3)
     tips = verts[0::3, 0] - verts[1::3, 0]
     assert (tips > 0).all()  # every arrow points along the walk (+x)
