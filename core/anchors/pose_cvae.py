@@ -16,7 +16,6 @@ from __future__ import annotations
 import functools
 import hashlib
 import io
-import itertools
 import tempfile
 import time
 from collections.abc import Callable, Sequence
@@ -31,13 +30,14 @@ from core.body.rotations import axis_angle_to_matrix, matrix_to_rot6d, rot6d_to_
 from core.body.skeleton import NUM_JOINTS, Skeleton
 from core.data.actions import ACTIONS
 from core.errors import UserError
+from core.models.layers import mlp
 from core.models.train import (
     MODELS,
-    publish,
     TrainConfig,
     TrainResult,
     TrainState,
     load_checkpoint,
+    publish,
     train,
 )
 
@@ -77,14 +77,6 @@ def pose_joints(rotations: torch.Tensor, pelvis_height: torch.Tensor, skeleton: 
     return joints
 
 
-def _mlp(sizes: Sequence[int]) -> nn.Sequential:
-    layers: list[nn.Module] = []
-    for a, b in itertools.pairwise(sizes[:-1]):
-        layers += [nn.Linear(a, b), nn.SiLU()]
-    layers.append(nn.Linear(sizes[-2], sizes[-1]))
-    return nn.Sequential(*layers)
-
-
 class PoseCVAE(nn.Module):
     config_cls = PoseCVAEConfig
     rebuild_command = REBUILD
@@ -96,8 +88,8 @@ class PoseCVAE(nn.Module):
         n_act, h = len(self.actions), config.hidden
         self.fc_noise = nn.Linear(config.latent, h)
         self.fc_action = nn.Linear(n_act, h)
-        self.decoder = _mlp([config.latent + h] + [h] * config.layers + [POSE_DIM])
-        self.encoder = _mlp([POSE_DIM + n_act] + [h] * config.layers + [2 * config.latent])
+        self.decoder = mlp([config.latent + h] + [h] * config.layers + [POSE_DIM], nn.SiLU)
+        self.encoder = mlp([POSE_DIM + n_act] + [h] * config.layers + [2 * config.latent], nn.SiLU)
 
     # --- conditioning ----------------------------------------------------------------------------
 

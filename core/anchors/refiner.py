@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -23,6 +22,7 @@ from core.anchors.local_scene import POINT_FEATURES, local_patches
 from core.anchors.placement import YAWS, PlacementScene, PosedBody, score_at
 from core.anchors.sampling import Choice
 from core.data.actions import ACTIONS
+from core.models.layers import PointNet, mlp
 from core.models.train import MODELS, TrainState, load_checkpoint
 
 CHECKPOINT_NAME = "place_refiner.pt"
@@ -55,25 +55,6 @@ def marker_vertices(count: int) -> np.ndarray:
     return _farthest_order(v, np.arange(len(v)), count)
 
 
-class PointNet(nn.Module):
-    """Shared per-point MLP + max pool: an order-free feature of a point set."""
-
-    def __init__(self, width: int) -> None:
-        super().__init__()
-        self.mlp = nn.Sequential(nn.Linear(POINT_FEATURES, 64), nn.ReLU(), nn.Linear(64, 128), nn.ReLU(),
-                                 nn.Linear(128, width))
-
-    def forward(self, points: torch.Tensor) -> torch.Tensor:  # (B, n, F) -> (B, width)
-        return self.mlp(points).max(dim=1).values
-
-
-def _mlp(sizes: Sequence[int]) -> nn.Sequential:
-    layers: list[nn.Module] = []
-    for a, b in zip(sizes[:-1], sizes[1:]):
-        layers += [nn.Linear(a, b), nn.ReLU()]
-    return nn.Sequential(*layers[:-1])
-
-
 class PlaceRefiner(nn.Module):
     config_cls = RefinerConfig
     rebuild_command = REBUILD
@@ -81,11 +62,11 @@ class PlaceRefiner(nn.Module):
     def __init__(self, config: RefinerConfig = RefinerConfig()) -> None:
         super().__init__()
         self.config = c = config
-        self.pointnet = PointNet(c.point_width)
+        self.pointnet = PointNet(c.point_width, POINT_FEATURES)
         cond_in = c.point_width + 3 * c.markers + len(c.actions) + 1
-        self.condition = _mlp([cond_in, c.hidden, c.hidden])
-        self.encoder = _mlp([c.hidden + 3, c.hidden, 2 * c.latent])
-        self.decoder = _mlp([c.hidden + c.latent, c.hidden, c.hidden, 3])
+        self.condition = mlp([cond_in, c.hidden, c.hidden])
+        self.encoder = mlp([c.hidden + 3, c.hidden, 2 * c.latent])
+        self.decoder = mlp([c.hidden + c.latent, c.hidden, c.hidden, 3])
 
     def features(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         one_hot = nn.functional.one_hot(batch["action"], len(self.config.actions)).float()

@@ -22,8 +22,14 @@ import torch
 
 from core.anchors.optimise import optimise_rigid
 from core.anchors.placement import PlacementScene, PosedBody, score_at, score_pose
-from core.anchors.refiner import (CHECKPOINT_NAME, DEFAULT_CHECKPOINT, REBUILD, PlaceRefiner, RefinerConfig,
-                                  condition_batch)
+from core.anchors.refiner import (
+    CHECKPOINT_NAME,
+    DEFAULT_CHECKPOINT,
+    REBUILD,
+    PlaceRefiner,
+    RefinerConfig,
+    condition_batch,
+)
 from core.anchors.sampling import choose
 from core.data.actions import ACTIONS
 from core.data.static_poses import sample_poses

@@ -13,25 +13,13 @@ import torch
 from torch import nn
 
 from core.data.actions import ACTIONS
-from core.motion.encoding import ANCHOR_FEATURES, POINT_FEATURES
+from core.motion.encoding import ANCHOR_FEATURES
 
 
 def _transformer(width: int, heads: int, layers: int, ff: int, dropout: float) -> nn.TransformerEncoder:
     layer = nn.TransformerEncoderLayer(width, heads, ff, dropout, batch_first=True, norm_first=True,
                                        activation="gelu")
     return nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
-
-
-class PointNet(nn.Module):
-    """Shared per-point MLP + max pool: one order-free token for the scene around the path."""
-
-    def __init__(self, width: int) -> None:
-        super().__init__()
-        self.mlp = nn.Sequential(nn.Linear(POINT_FEATURES, 64), nn.ReLU(), nn.Linear(64, 128), nn.ReLU(),
-                                 nn.Linear(128, width))
-
-    def forward(self, points: torch.Tensor) -> torch.Tensor:  # (B, n, 4) -> (B, width)
-        return self.mlp(points).max(dim=1).values
 
 
 class AnchorToken(nn.Module):

@@ -13,8 +13,14 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from core.motion.encoding import PATH_FEATURES, ROOT_FEATURES, sinusoidal
-from core.motion.layers import AnchorToken, PointNet, SequenceCVAE
+from core.models.layers import PointNet
+from core.motion.encoding import (
+    PATH_FEATURES,
+    POINT_FEATURES,
+    ROOT_FEATURES,
+    sinusoidal,
+)
+from core.motion.layers import AnchorToken, SequenceCVAE
 
 PATH_SCALE = 2.0  # m: path coordinates reach the FC layer in these units
 
@@ -25,7 +31,7 @@ class PathRefiner(nn.Module):
         super().__init__()
         self.register_buffer("time", sinusoidal(max_tokens, width), persistent=False)
         self.path_in = nn.Linear(PATH_FEATURES, width)
-        self.pointnet = PointNet(width)
+        self.pointnet = PointNet(width, POINT_FEATURES)
         self.start, self.end = AnchorToken(width), AnchorToken(width)
         self.cvae = SequenceCVAE(ROOT_FEATURES, width, latent, heads, layers, ff, dropout)
 

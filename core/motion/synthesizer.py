@@ -12,8 +12,14 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from core.motion.encoding import BODY_FEATURES, ROOT_FEATURES, sinusoidal
-from core.motion.layers import AnchorToken, PointNet, SequenceCVAE
+from core.models.layers import PointNet
+from core.motion.encoding import (
+    BODY_FEATURES,
+    POINT_FEATURES,
+    ROOT_FEATURES,
+    sinusoidal,
+)
+from core.motion.layers import AnchorToken, SequenceCVAE
 
 
 class MotionSynthesizer(nn.Module):
@@ -22,7 +28,7 @@ class MotionSynthesizer(nn.Module):
         super().__init__()
         self.register_buffer("time", sinusoidal(max_tokens, width), persistent=False)
         self.trajectory_in = nn.Linear(ROOT_FEATURES, width)
-        self.pointnet = PointNet(width)
+        self.pointnet = PointNet(width, POINT_FEATURES)
         self.start, self.end = AnchorToken(width), AnchorToken(width)
         self.cvae = SequenceCVAE(BODY_FEATURES, width, latent, heads, layers, ff, dropout)
 
