@@ -2,10 +2,14 @@
 
 The network's frames are close to, not exactly at, the anchors, its feet slide a little in stance,
 and a hand or knee may graze furniture. In order:
-1. penetration push-out: a smooth per-frame pelvis offset, found by gradient descent on the scene
-   SDF at the body's scoring vertices, that lifts or moves the body out of what it is inside of;
+1. penetration push-out: a smooth per-frame pelvis offset, found by Gauss-Newton on the scene SDF at
+   the body's scoring vertices, that lifts or moves the body out of what it is inside of and lowers a
+   resting (sit/lie/stand/squat-labelled) body that floats above everything onto its support; a
+   walking body is never lifted off what it was on;
 2. foot planting: while an ankle (or toe) is within reach of the floor, it is pinned where it
    stands, and the leg is re-solved with the analytic leg IK (core.data.legik);
+   After planting, a second push-out (the same, from the planted pose) takes out what the re-solved
+   legs put into the scene.
 3. anchor match: the differences to the anchors' poses at the first and last frames are faded in
    over a few frames, so both ends equal the anchors exactly.
 """
@@ -16,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+from scipy.linalg import solveh_banded
 from scipy.spatial.transform import Rotation
 
 from core.body.anny_body import anny_body
@@ -26,15 +31,25 @@ from core.metrics.physical import CONTACT_TOLERANCE
 from core.motion.encoding import PoseAnchor
 from core.scene.sdf_grid import SDFGrid
 
-PUSH_EVERY = 3  # every 3rd scoring vertex (~400) is enough to find what is inside furniture
+PUSH_EVERY = 2  # every 2nd scoring vertex (~600) finds what the body is inside of
 
 
 @dataclass(frozen=True)
 class PostOptConfig:
     blend: int = 24  # frames over which an end correction fades out (the network already ends near the anchors)
-    push_steps: int = 40
-    push_margin: float = 0.01  # m: vertices deeper than this inside the scene are pushed out
-    push_smooth: float = 50.0  # weight of the offset's frame-to-frame change
+    push_steps: int = 8  # Gauss-Newton iterations of the push-out
+    push_margin: float = 0.005  # m: vertices deeper than this inside the scene are pushed out
+    push_weight: float = 1e3  # per penetrating vertex
+    float_target: float = 0.005  # m: a resting body's lowest vertex is lowered to this height above its support
+    float_tolerance: float = 0.02  # m: a resting body floating less than this is left alone
+    float_weight: float = 1e4  # per floating resting frame
+    push_rest: float = 1.0  # weights of the offset's size, frame-to-frame change and acceleration
+    push_smooth: float = 100.0
+    push_accel: float = 2000.0
+    push_damping: float = 1e-3
+    push_max_step: float = 0.15  # m per frame and iteration
+    repush: bool = True
+    push_spacing: float = 0.06  # m: half-width of the SDF's central differences
     stance_height: float = CONTACT_TOLERANCE + 0.01  # m above a flat foot's height that still counts as stance
     ease: int = 4  # frames over which a planted foot lets go of (or reaches) its pin
     drift: float = 0.25  # m a low foot may glide before it is planted afresh
@@ -68,26 +83,93 @@ def match_ends(motion: Motion, start: PoseAnchor | None, end: PoseAnchor | None,
     return out
 
 
+def _smoothing(n: int, cfg: PostOptConfig) -> np.ndarray:
+    """(n, n) quadratic form of the offset's size, velocity and acceleration penalties."""
+    d1, d2 = np.diff(np.eye(n), axis=0), np.diff(np.eye(n), 2, axis=0)
+    return cfg.push_rest * np.eye(n) + cfg.push_smooth * d1.T @ d1 + cfg.push_accel * d2.T @ d2
+
+
+def _sdf_gradient(sdf: SDFGrid, points: torch.Tensor, h: float) -> np.ndarray:
+    """(K, 3) central-difference gradient of the SDF at (K, 3) points, `h` either side."""
+    steps = torch.eye(3, dtype=points.dtype) * h
+    with torch.no_grad():
+        s = sdf(torch.stack([points[:, None] + steps, points[:, None] - steps]))  # (2, K, 3)
+    return ((s[0] - s[1]) / (2 * h)).double().numpy()
+
+
+def resting_frames(motion: Motion) -> np.ndarray:
+    """(T,) bool: frames labelled with a resting action (anything but "walk"); none when unlabelled."""
+    if motion.actions is None:
+        return np.zeros(len(motion), bool)
+    return np.asarray(motion.actions).astype(str) != "walk"
+
+
 def push_out(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
-    """Shift the pelvis per frame (smoothly, ends fixed) until the body's vertices leave the scene."""
+    """Shift the pelvis per frame (smoothly, ends fixed) until the body's vertices leave the scene, and
+    lower a resting body that floats above everything onto its support.
+
+    Gauss-Newton on  sum_v relu(-sdf - margin)^2  (every PUSH_EVERY-th scoring vertex) + on resting
+    frames relu(min_v sdf - float_target)^2 (any other frame: relu(min_v sdf - its own starting
+    clearance, at least float_tolerance)^2), plus a quadratic penalty on the offset's size, velocity and
+    acceleration; the linearised problem of all frames at once is one banded solve per iteration."""
     with torch.no_grad():
         verts = anny_body().forward(motion.pose(), topology="scoring").vertices.float()[:, ::PUSH_EVERY]
-        if not bool((sdf(verts) < -cfg.push_margin).any()):
-            return motion
     n = len(motion)
-    pinned = torch.ones(n, 1)
-    pinned[0] = pinned[-1] = 0
-    offset = torch.zeros(n, 3, requires_grad=True)
-    opt = torch.optim.Adam([offset], lr=0.01)
-    for _ in range(cfg.push_steps):
-        d = offset * pinned
-        depth = torch.relu(-sdf(verts + d[:, None]) - cfg.push_margin)
-        loss = depth.square().sum(1).mean() + cfg.push_smooth * d.diff(dim=0).square().sum(1).mean() \
-            + 0.1 * d.square().sum(1).mean()
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    d = (offset * pinned).detach().numpy()
+    rest = resting_frames(motion)
+    rest[[0, -1]] = False
+    if n < 3:
+        return motion
+    smooth = np.kron(_smoothing(n, cfg)[1:-1, 1:-1], np.eye(3))  # the end frames stay where they are
+    d = np.zeros((n, 3))
+    rows = np.arange(n)
+    best = (np.inf, d)
+    for it in range(cfg.push_steps):
+        with torch.no_grad():
+            s = sdf(verts + torch.from_numpy(d).float()[:, None]).double().numpy()
+        depth = -s - cfg.push_margin  # > 0: inside the scene by more than the margin
+        active = depth > 0
+        low = s.argmin(1)
+        if it == 0:  # a resting body is lowered onto its support; any other is not lifted off what it was on
+            ceiling = np.where(rest, cfg.float_target, np.maximum(s.min(1), cfg.float_tolerance))
+            if not active[1:-1].any() and not (rest & (s.min(1) > cfg.float_tolerance)).any():
+                return motion
+        floating = s[rows, low] > ceiling
+        floating[[0, -1]] = False
+        energy = cfg.push_weight * np.square(depth * active)[1:-1].sum() + cfg.float_weight * np.square(
+            (s[rows, low] - ceiling) * floating)[1:-1].sum() + d[1:-1].reshape(-1) @ smooth @ d[1:-1].reshape(-1)
+        if energy < best[0]:
+            best = (energy, d.copy())
+        if it and not active[1:-1].any() and not floating.any():
+            break  # out of everything, and no resting frame floats
+        f_in, v_in = np.nonzero(active)
+        # Central differences a voxel and a half wide: inside thin furniture the volume's own gradient is flat.
+        g = _sdf_gradient(sdf, verts[np.concatenate([f_in, rows]), np.concatenate([v_in, low])] +
+                          torch.from_numpy(d[np.concatenate([f_in, rows])]).float(), cfg.push_spacing)
+        g_in, g_low = g[:len(f_in)], g[len(f_in):] * floating[:, None]
+        jtj = np.zeros((n, 3, 3))
+        jtr = np.zeros((n, 3))
+        np.add.at(jtj, f_in, cfg.push_weight * g_in[:, :, None] * g_in[:, None, :])
+        np.add.at(jtr, f_in, cfg.push_weight * g_in * depth[f_in, v_in][:, None])
+        jtj += cfg.float_weight * g_low[:, :, None] * g_low[:, None, :]
+        jtr -= cfg.float_weight * g_low * (s[rows, low] - ceiling)[:, None]
+        h = smooth.copy()
+        idx = np.arange(3 * (n - 2))
+        for i in range(3):
+            for j in range(3):
+                h[idx[i::3], idx[j::3]] += jtj[1:-1, i, j]
+        h[idx, idx] += cfg.push_damping
+        rhs = jtr[1:-1].reshape(-1) - smooth @ d[1:-1].reshape(-1)
+        band = np.zeros((9, len(idx)))  # upper band form: the system couples frames at most 2 apart
+        for k in range(9):
+            band[8 - k, k:] = np.diagonal(h, k)
+        step = solveh_banded(band, rhs).reshape(n - 2, 3)
+        norm = np.linalg.norm(step, axis=1, keepdims=True)
+        step *= np.minimum(1.0, cfg.push_max_step / np.maximum(norm, 1e-12))
+        d = d.copy()
+        d[1:-1] += step
+        if norm.max() < 1e-4:
+            break
+    d = best[1]
     return Motion(motion.trans + d, motion.rotations, motion.fps, motion.actions, motion.meta)
 
 
@@ -97,7 +179,7 @@ def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2], edges[1::2]))
 
 
-def _pins(points: np.ndarray, low: np.ndarray, cfg: "PostOptConfig") -> tuple[np.ndarray, np.ndarray]:
+def _pins(points: np.ndarray, low: np.ndarray, cfg: PostOptConfig) -> tuple[np.ndarray, np.ndarray]:
     """Per-frame pinned xy of one foot joint and how strongly it is pinned (1 in stance, easing off).
 
     A run of low frames is cut wherever the joint has drifted `drift` from where the piece began, so a
@@ -183,5 +265,7 @@ def postoptimise(motion: Motion, sdf: SDFGrid | None, start: PoseAnchor | None, 
     if sdf is not None:
         out = push_out(out, sdf, cfg)
     out = plant_feet(out, cfg)
+    if sdf is not None and cfg.repush:
+        out = push_out(out, sdf, cfg)
     return match_ends(out, start, end, cfg.blend)
 
