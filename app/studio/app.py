@@ -68,6 +68,7 @@ class Studio:
 
     def pre_new_frame(self) -> None:
         state = self.state
+        state.frame_clock.tick(state.busy)
         had_run = state.run
         state.poll()
         if self.files.pending_view is not None and self.viewport is not None:

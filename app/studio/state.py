@@ -8,6 +8,7 @@ Every edit commits a new immutable request to `history` (app.studio.history), wh
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass, field
@@ -24,6 +25,46 @@ from core.scene.scene import Scene
 
 MAX_SAMPLES = 8
 LOG_LINES = 500
+FRAME_HISTORY = 1024  # UI frames kept by FrameClock (~17 s at 60 FPS)
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One UI frame: when it started (perf_counter s), how long it took in wall time and whether the worker was busy."""
+
+    start: float
+    seconds: float
+    busy: bool
+    delivered: bool = False  # a worker result arrived in this frame (its meshes were uploaded)
+
+
+class FrameClock:
+    """A ring buffer of UI frame wall times: `tick()` once per frame (the app calls it from `pre_new_frame`)
+    stores the time since the previous tick, i.e. everything the UI thread did for that frame (GUI, drawing,
+    uploads, swap, and any wait on the GIL or a CPU core while the worker computes). Issue 8 asks for < 50 ms.
+    `deliver()` marks the current frame as the one a result arrived in."""
+
+    def __init__(self, size: int = FRAME_HISTORY) -> None:
+        self.frames: deque[Frame] = deque(maxlen=size)
+        self._last: float | None = None
+        self._busy = self._delivered = False
+
+    def tick(self, busy: bool, now: float | None = None) -> None:
+        now = time.perf_counter() if now is None else now
+        if self._last is not None:
+            # The frame that just ended counts as busy if the worker was busy when it began or is now.
+            self.frames.append(Frame(self._last, now - self._last, self._busy or busy, self._delivered))
+        self._last, self._busy, self._delivered = now, busy, False
+
+    def deliver(self) -> None:
+        self._delivered = True
+
+    def clear(self) -> None:
+        self.frames.clear()
+        self._last = None
+
+    def seconds(self, busy_only: bool = False, since: float = float("-inf")) -> np.ndarray:
+        return np.array([f.seconds for f in self.frames if f.start >= since and (f.busy or not busy_only)], float)
 
 
 @dataclass
@@ -70,6 +111,7 @@ class StudioState:
     selected: tuple[str, int] | None = None  # ("anchor" | "path" | "motion", index) the Inspector shows
     on_commit: list[Callable[[], None]] = field(default_factory=list)  # e.g. the autosave
     jobs: list[tuple[Future, Callable[[object], str], str]] = field(default_factory=list)  # (future, done, what)
+    frame_clock: FrameClock = field(default_factory=FrameClock)  # UI frame wall times (issue 8)
     _t0: float = field(default_factory=time.perf_counter)
 
     # --- asking ------------------------------------------------------------------------------------
@@ -157,6 +199,7 @@ class StudioState:
             except Exception as e:  # a bug: keep the studio running, the session and results stay
                 self.say(f"{what} failed ({type(e).__name__}): {e}")
         for got in self.worker.poll():
+            self.frame_clock.deliver()
             if isinstance(got, RunDelivery):
                 self.run = got
                 self.generation += 1
