@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -30,25 +29,6 @@ def _viewport_region(image: np.ndarray) -> np.ndarray:
     """Well inside the default layout's Viewport (left panels 30 %, timeline 16 %, toolbar on top)."""
     h, w = image.shape[:2]
     return image[int(0.2 * h):int(0.75 * h), int(0.4 * w):int(0.95 * w)]
-
-
-@pytest.fixture(scope="module")
-def display():
-    xvfb = shutil.which("Xvfb")
-    if xvfb is None:
-        pytest.skip("Xvfb is not installed (apt-get install xvfb): the studio needs a display to test.")
-    read, write = os.pipe()
-    proc = subprocess.Popen([xvfb, "-displayfd", str(write), "-screen", "0", "1600x1000x24", "-nolisten", "tcp"],
-                            pass_fds=(write,), stderr=subprocess.DEVNULL)
-    os.close(write)
-    with os.fdopen(read) as f:
-        number = f.readline().strip()
-    if not number:
-        proc.kill()
-        pytest.skip("Xvfb did not start: the studio needs a display to test.")
-    yield f":{number}"
-    proc.terminate()
-    proc.wait(timeout=10)
 
 
 def _studio(display: str, *args: str) -> subprocess.CompletedProcess:

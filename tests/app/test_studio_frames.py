@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -31,25 +30,6 @@ IDLE_FRAMES = 20  # the baseline: frames with the worker idle, just before the c
 # thread takes ~1 s) with room for a busier machine than this one; it is not the issue's 50 ms, which is not met.
 ISSUE_TARGET_S = 0.050
 BUSY_FRAME_BOUND_S = 0.300
-
-
-@pytest.fixture(scope="module")
-def display():
-    xvfb = shutil.which("Xvfb")
-    if xvfb is None:
-        pytest.skip("Xvfb is not installed (apt-get install xvfb): the studio needs a display to test.")
-    read, write = os.pipe()
-    proc = subprocess.Popen([xvfb, "-displayfd", str(write), "-screen", "0", "1600x1000x24", "-nolisten", "tcp"],
-                            pass_fds=(write,), stderr=subprocess.DEVNULL)
-    os.close(write)
-    with os.fdopen(read) as f:
-        number = f.readline().strip()
-    if not number:
-        proc.kill()
-        pytest.skip("Xvfb did not start: the studio needs a display to test.")
-    yield f":{number}"
-    proc.terminate()
-    proc.wait(timeout=10)
 
 
 @pytest.fixture(scope="module")
