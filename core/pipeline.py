@@ -235,9 +235,13 @@ class Pipeline:
     def anchor_fit(self, anchor: PlacedAnchor, xy: tuple[float, float], yaw: float) -> float:
         """The placement score of `anchor`'s pose moved to xy, yaw (NaN: it does not fit there), for
         live feedback while an anchor is dragged."""
-        score, _ = score_at(self.placement, anchor.body, torch.tensor([xy], dtype=torch.float32),
+        return self._fit(anchor, xy, yaw)[0]
+
+    def _fit(self, anchor: PlacedAnchor, xy, yaw: float) -> tuple[float, float]:
+        """(score, resting height offset) of `anchor`'s pose at xy, yaw; NaN both where it does not fit."""
+        score, z = score_at(self.placement, anchor.body, torch.tensor([xy], dtype=torch.float32),
                             torch.tensor([yaw], dtype=torch.float32))
-        return float(score[0])
+        return float(score[0]), float(z[0])
 
     # --- the run ---------------------------------------------------------------------------------
 
@@ -302,13 +306,11 @@ class Pipeline:
             if not 0 <= e.index < len(chosen):
                 raise UserError(f"anchor {e.index} was moved, but there are {len(chosen)} anchors.")
             a = chosen[e.index]
-            score, z = score_at(self.placement, a.body, torch.tensor([e.xy], dtype=torch.float32),
-                                torch.tensor([e.yaw], dtype=torch.float32))
-            valid[e.index] = bool(np.isfinite(score[0]))
-            rest = float(z[0]) if valid[e.index] else a.choice.z  # an unfitting spot keeps the old resting height
+            score, z = self._fit(a, e.xy, e.yaw)
+            valid[e.index] = bool(np.isfinite(score))
+            rest = z if valid[e.index] else a.choice.z  # an unfitting spot keeps the old resting height
             choice = replace(a.choice, xy=np.asarray(e.xy, float), yaw=float(e.yaw), z=rest,
-                             cell=tuple(int(v) for v in self.placement.grid.cell_of(np.asarray(e.xy))),
-                             score=float(score[0]))
+                             cell=tuple(int(v) for v in self.placement.grid.cell_of(np.asarray(e.xy))), score=score)
             chosen[e.index] = PlacedAnchor(choice, a.body, ())
         return chosen, valid
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -95,8 +95,8 @@ def fit(ps: PlacementScene, placed: list[Placed]) -> tuple[float, float]:
 def _polished(ps: PlacementScene, placed: list[Placed]) -> list[Placed]:
     o = optimise_rigid(ps, [p.body for p in placed], np.array([p.choice.xy for p in placed]),
                        np.array([p.choice.yaw for p in placed]), np.array([p.choice.z for p in placed]))
-    return [Placed(p.body, Choice(p.choice.action, p.choice.cell, p.choice.yaw_index, o.xy[i].astype(float),
-                                  float(o.yaw[i]), float(o.z[i]), p.choice.score)) for i, p in enumerate(placed)]
+    return [Placed(p.body, replace(p.choice, xy=o.xy[i].astype(float), yaw=float(o.yaw[i]), z=float(o.z[i])))
+            for i, p in enumerate(placed)]
 
 
 def room_rows(ps: PlacementScene, action: str, samples: int, seed: int, pose_model, refiner
