@@ -4,10 +4,12 @@ Offscreen (EGL standalone context, no window, no ImGui frame): the studio's own 
 draws the issue's load at 1280x720 without anti-aliasing: the default scene (walls cut away), the
 validity heatmap, one chosen anchor, 5 translucent candidate ghosts, 10 paths (one chosen) with their
 direction arrows and 3 animated full-resolution Anny bodies, each on the next frame of the walk clip
-every frame. As in the studio, the bodies are GPU-skinned (22 matrices uploaded per body per frame),
-bodies cull their back faces and ghosts use Anny's coarse mesh. Baselines in the same run: the
-previous studio (CPU-posed vertices and their CPU normals uploaded per body per frame, no culling,
-display-resolution ghosts), display-resolution ghosts alone, static bodies, ghosts hidden.
+every frame. As in the studio, every body is an instance of a GPU-skinned mesh (22 matrices uploaded
+per body per frame), bodies cull their back faces and ghosts use Anny's coarse mesh. Baselines in the
+same run: the previous studio (CPU-posed vertices and their CPU normals uploaded per body per frame, no
+culling, display-resolution ghosts), display-resolution ghosts alone, static bodies, ghosts hidden.
+A second benchmark times what the UI thread does when a run arrives: registering its bodies, against
+making a mesh per body from CPU-posed vertices as the studio did before.
 `ctx.finish()` ends every frame, so the time includes the rasteriser's work (Mesa llvmpipe when there
 is no GPU). Synthetic layout (no pipeline run): the geometry load is the same as a real run's.
 """
@@ -64,14 +66,25 @@ def pose_of_rest():
     return Pose(torch.zeros(1, 3), rot)
 
 
+def _rest_skins(binding) -> np.ndarray:
+    """(22, 4, 4) skinning matrices of the standing rest pose, feet on the floor at x = y = 0."""
+    from core.body.anny_body import anny_body
+    from core.export.skin import linear_blend_skinning, skinning_matrices
+
+    pose = pose_of_rest()
+    skin = skinning_matrices(binding, pose.trans.numpy(), pose.rotations.numpy(), anny_body().skeleton())[0]
+    v = linear_blend_skinning(binding, skin)
+    return _translation(-v[:, :2].mean(0), -v[:, 2].min()) @ skin
+
+
 def _studio_scene(ctx):
     """A Viewport holding the issue's load, a minimal state for it, and the three bodies' animations."""
     import torch
 
     from app.render.path_pictures import ARROW_EVERY, arrowheads, path_colors
     from app.render.pictures import ACTION_COLORS, GHOST_ALPHA
-    from app.render.renderables import LineRenderable, MeshRenderable
-    from app.render.views import BODY_COLOR, body_mesh, heatmap_overlay, skinned_body_mesh
+    from app.render.renderables import LineRenderable, MeshRenderable, SkinnedBody
+    from app.render.views import BODY_COLOR, body_mesh, heatmap_overlay
     from app.studio.viewport import (ARROW_SIZE, CHOSEN_PATH_WIDTH, HEATMAP_ABOVE_CUT, PATH_WIDTH, PATH_Z,
                                       Viewport)
     from app.studio.worker import GHOST_TOPOLOGY
@@ -91,17 +104,14 @@ def _studio_scene(ctx):
     values[values < 0.3] = np.nan
     vp.register("heatmap", "heatmap", heatmap_overlay(ctx, grid, values, 0.0, 1.0,
                                                       z=state.cut_height + HEATMAP_ABOVE_CUT, impossible=(0, 0, 0, 0)))
-    binding = anny_skin_binding()
-    rest = binding.vertices - np.append(binding.vertices[:, :2].mean(0), binding.vertices[:, 2].min())
+    binding, coarse = anny_skin_binding(), anny_skin_binding(topology=GHOST_TOPOLOGY)
+    meshes = {"display": vp.mesh_of(binding), "coarse": vp.mesh_of(coarse)}
+    rest = _rest_skins(binding)
     color = ACTION_COLORS["sit"]
-    vp.register("anchor/0", "anchors", body_mesh(ctx, rest + np.append(spots[0], 0.0), binding.faces, color))
-    with torch.no_grad():  # the ghosts' coarse mesh, as the studio's worker makes them
-        coarse = anny_body().forward(pose_of_rest(), topology=GHOST_TOPOLOGY).vertices[0].double().numpy()
-    coarse -= np.append(coarse[:, :2].mean(0), coarse[:, 2].min())
-    coarse_faces, tint = anny_body().faces(GHOST_TOPOLOGY).numpy(), (*color, GHOST_ALPHA)
-    spots3 = [np.append(spots[1 + k], 0.0) for k in range(GHOSTS)]
-    ghosts = {"coarse": [body_mesh(ctx, coarse + p, coarse_faces, tint) for p in spots3],
-              "display": [body_mesh(ctx, rest + p, binding.faces, tint) for p in spots3]}
+    vp.register("anchor/0", "anchors", SkinnedBody(meshes["display"], _translation(spots[0]) @ rest, color))
+    tint = (*color, GHOST_ALPHA)
+    spots3 = [spots[1 + k] for k in range(GHOSTS)]
+    ghosts = {kind: [SkinnedBody(mesh, _translation(p) @ rest, tint) for p in spots3] for kind, mesh in meshes.items()}
     colors = path_colors(PATHS)
     for k, p in enumerate(paths):
         z = PATH_Z + (0.01 if k == 0 else 0.002 * k)
@@ -117,7 +127,7 @@ def _studio_scene(ctx):
     with torch.no_grad():
         posed = anny_body().forward(pose, topology="display").vertices.double().numpy()
     cpu_frames = [posed + np.append(spots[1 + GHOSTS + b] - start, 0.0) for b in range(BODIES)]
-    gpu = [skinned_body_mesh(ctx, binding, BODY_COLOR) for _ in range(BODIES)]
+    gpu = [SkinnedBody(meshes["display"], color=BODY_COLOR) for _ in range(BODIES)]
     cpu = [body_mesh(ctx, frames[0], binding.faces, BODY_COLOR) for frames in cpu_frames]
     bodies = {"gpu": gpu, "cpu": cpu}
     return vp, state, bodies, ghosts, placed, cpu_frames
@@ -163,7 +173,7 @@ def bench_studio_viewport(repeat: int) -> BenchResult:
         _swap(vp, "ghosts", ghosts["display"])
         fine_ghosts_ms = _ms(lambda: frame(gpu_step), n)
         _swap(vp, "body", cpu)
-        for r in [*cpu, *ghosts["display"]]:
+        for r in cpu:
             r.closed = False  # nor did it cull back faces
         old_ms = _ms(lambda: frame(lambda b, f: cpu[b].update(vertices=cpu_frames[b][f])), n)
         upload_ms = _ms(lambda: [cpu[b].update(vertices=cpu_frames[b][counter[0]]) for b in range(BODIES)], n)
@@ -171,9 +181,9 @@ def bench_studio_viewport(repeat: int) -> BenchResult:
     finally:
         _swap(vp, "ghosts", [])
         _swap(vp, "body", [])
-        for r in [*gpu, *cpu, *ghosts["coarse"], *ghosts["display"]]:
+        for r in cpu:
             r.release()
-        vp.release()
+        vp.release()  # and the skinned meshes every other body is an instance of
         ctx.release()
     return BenchResult(f"studio_viewport_frame_{WIDTH}x{HEIGHT}_{BODIES}_gpu_skinned_bodies", gpu_ms, BUDGET_MS, {
         # The previous studio: CPU-posed bodies uploaded every frame and ghosts at display resolution.
@@ -205,4 +215,40 @@ def bench_studio_body_preparation(repeat: int) -> BenchResult:
                            repeat), None, {"anny_display_posing_every_frame": _ms(anny, max(1, repeat // 2))})
 
 
-BENCHMARKS = (bench_studio_viewport, bench_studio_body_preparation)
+def bench_studio_delivery(repeat: int) -> BenchResult:
+    """UI-thread ms to take in a run's bodies (3 anchors, 15 ghosts, the animated body) against the previous
+    studio's way: a mesh per body from CPU-posed vertices with CPU normals, uploaded when the run arrives."""
+    from app.render.gl import create_offscreen_context
+    from app.render.renderables import SkinnedBody
+    from app.render.views import body_mesh, skinned_mesh
+    from app.studio.worker import GHOST_TOPOLOGY
+    from core.export.skin import anny_skin_binding, linear_blend_skinning
+
+    ctx = create_offscreen_context()
+    binding, coarse = anny_skin_binding(), anny_skin_binding(topology=GHOST_TOPOLOGY)
+    spots = np.random.default_rng(0).uniform(-2, 2, (19, 2))
+    skins = {"display": _rest_skins(binding), "coarse": _rest_skins(coarse)}
+    kinds = ["display"] * 4 + ["coarse"] * 15
+    vertices = {k: linear_blend_skinning(b, skins[k]) for k, b in (("display", binding), ("coarse", coarse))}
+    meshes = {"display": skinned_mesh(ctx, binding), "coarse": skinned_mesh(ctx, coarse)}
+    faces = {"display": binding.faces, "coarse": coarse.faces}
+
+    def instances() -> None:
+        for k, xy in zip(kinds, spots):
+            SkinnedBody(meshes[k], _translation(xy) @ skins[k], (0.5, 0.5, 0.5, 0.3)).release()
+
+    def meshes_per_body() -> None:
+        for k, xy in zip(kinds, spots):
+            body_mesh(ctx, vertices[k] + np.append(xy, 0.0), faces[k], (0.5, 0.5, 0.5, 0.3)).release()
+        ctx.finish()
+
+    try:
+        now, before = _ms(instances, repeat), _ms(meshes_per_body, max(1, repeat // 2))
+    finally:
+        for m in meshes.values():
+            m.release()
+        ctx.release()
+    return BenchResult("studio_run_arrival_19_bodies", now, None, {"previous_mesh_per_body_upload": before})
+
+
+BENCHMARKS = (bench_studio_viewport, bench_studio_delivery, bench_studio_body_preparation)

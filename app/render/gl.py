@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import weakref
+
 import moderngl
 import numpy as np
 
@@ -20,18 +22,33 @@ def create_offscreen_context() -> moderngl.Context:
         ) from exc
 
 
+# Programs per context, shared by every renderable of one variant: linking (and llvmpipe's JIT on the
+# first draw) costs milliseconds each, and a run in the studio makes dozens of meshes and lines at once.
+_PROGRAMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def load_program(ctx: moderngl.Context, name: str, defines: dict | None = None,
                  vertex: str | None = None) -> moderngl.Program:
-    """Compile `shaders/{name}.vert` + `shaders/{name}.frag`, with `#define KEY VALUE` lines after `#version`.
+    """The context's program of `shaders/{name}.vert` + `shaders/{name}.frag` with `#define KEY VALUE` lines
+    after `#version`, compiled on first use and shared afterwards (it lives as long as the context, so a
+    renderable never releases it and sets every uniform it uses before each draw).
 
     `vertex` names another vertex shader for the same fragment shader (`skinned` for `mesh`).
     """
+    programs = _PROGRAMS.setdefault(ctx, {})
+    key = (name, vertex, tuple(sorted((defines or {}).items())))
+    if key not in programs:
+        programs[key] = _compile(ctx, name, defines or {}, vertex)
+    return programs[key]
+
+
+def _compile(ctx: moderngl.Context, name: str, defines: dict, vertex: str | None) -> moderngl.Program:
     sources = []
     for stem, ext in ((vertex or name, "vert"), (name, "frag")):
         path = SHADERS / f"{stem}.{ext}"
         if not path.is_file():
             raise FileNotFoundError(f"shader source {path} is missing; the checkout is incomplete.")
-        sources.append(_with_defines(path.read_text(), defines or {}))
+        sources.append(_with_defines(path.read_text(), defines))
     return ctx.program(vertex_shader=sources[0], fragment_shader=sources[1])
 
 

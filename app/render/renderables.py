@@ -119,50 +119,55 @@ class MeshRenderable:
             self.translucent = bool((rgba[:, 3] < 1.0).any())
 
     def draw(self, view: np.ndarray, proj: np.ndarray, cut_height: float = float("inf")) -> None:
-        self.prog["u_view"].write(mat4_bytes(view))
-        self.prog["u_proj"].write(mat4_bytes(proj))
-        self.prog["u_light_dir"].value = tuple(key_light_direction(view))
-        # Variants drop the uniforms they do not use (flat: u_eye; no cut flags: u_cut_height).
-        if "u_cut_height" in self.prog:
-            self.prog["u_cut_height"].value = min(float(cut_height), 3.0e38)  # GLSL has no inf literal
-        if "u_eye" in self.prog:
-            self.prog["u_eye"].value = tuple(eye_position(view))
-        if self.closed:
-            self.ctx.enable(moderngl.CULL_FACE)  # glCullFace's default: back faces
-        if self.translucent:
-            self._render_nearest_layer()
-        else:
-            self.vao.render(moderngl.TRIANGLES)
-        if self.closed:
-            self.ctx.disable(moderngl.CULL_FACE)
-
-    def _render_nearest_layer(self) -> None:
-        # Depth first (alpha 0 blends to nothing), then colour only where the depth matches, so a ghost
-        # shows its nearest surface rather than its insides. Assumes the caller's "<" depth test and
-        # SRC_ALPHA / ONE_MINUS_SRC_ALPHA blending (a colour mask would need re-binding the framebuffer).
-        self.prog["u_depth_only"].value = True
-        self.vao.render(moderngl.TRIANGLES)
-        self.prog["u_depth_only"].value = False
-        self.ctx.depth_func = "<="
-        self.vao.render(moderngl.TRIANGLES)
-        self.ctx.depth_func = "<"
+        draw_lit(self.ctx, self.prog, self.vao, view, proj, cut_height, self.closed, self.translucent)
 
     def release(self) -> None:
-        for obj in (self.vao, self.vbo_pos, self.vbo_color, self.vbo_cut, self.vbo_normal, self.ibo, self.prog):
+        for obj in (self.vao, self.vbo_pos, self.vbo_color, self.vbo_cut, self.vbo_normal, self.ibo):
             if obj is not None:
                 obj.release()
 
 
-class SkinnedMeshRenderable(MeshRenderable):
-    """A MeshRenderable in its bind pose, posed on the GPU by linear blend skinning (shaders/skinned.vert).
+def draw_lit(ctx: moderngl.Context, prog: moderngl.Program, vao: moderngl.VertexArray, view: np.ndarray,
+             proj: np.ndarray, cut_height: float, closed: bool, translucent: bool) -> None:
+    """One draw of a lit triangle mesh (shaders/mesh.frag) with the view's uniforms set first."""
+    prog["u_view"].write(mat4_bytes(view))
+    prog["u_proj"].write(mat4_bytes(proj))
+    prog["u_light_dir"].value = tuple(key_light_direction(view))
+    # Variants drop the uniforms they do not use (flat: u_eye; no cut flags: u_cut_height).
+    if "u_cut_height" in prog:
+        prog["u_cut_height"].value = min(float(cut_height), 3.0e38)  # GLSL has no inf literal
+    if "u_eye" in prog:
+        prog["u_eye"].value = tuple(eye_position(view))
+    if closed:
+        ctx.enable(moderngl.CULL_FACE)  # glCullFace's default: back faces
+    if translucent:
+        # Depth first (alpha 0 blends to nothing), then colour only where the depth matches, so a ghost
+        # shows its nearest surface rather than its insides. Assumes the caller's "<" depth test and
+        # SRC_ALPHA / ONE_MINUS_SRC_ALPHA blending (a colour mask would need re-binding the framebuffer).
+        prog["u_depth_only"].value = True
+        vao.render(moderngl.TRIANGLES)
+        prog["u_depth_only"].value = False
+        ctx.depth_func = "<="
+        vao.render(moderngl.TRIANGLES)
+        ctx.depth_func = "<"
+    else:
+        vao.render(moderngl.TRIANGLES)
+    if closed:
+        ctx.disable(moderngl.CULL_FACE)
+
+
+class SkinnedMesh:
+    """A mesh bound to a skeleton, uploaded once in its bind pose and posed on the GPU by linear blend
+    skinning (shaders/skinned.vert). It is shared, not drawn: each `SkinnedBody` made from it is one
+    posed, coloured instance that owns only its (J, 4, 4) skinning matrices (joint world transform @
+    inverse bind) and a colour, so a new pose, a new body or a whole new set of bodies uploads nothing.
 
     `joints` / `weights` are (V, K <= 4) influences per vertex (weights summing to 1), as in
-    core.export.skin.SkinBinding; `pose(skin)` takes one frame's (J, 4, 4) skinning matrices (joint world
-    transform @ inverse bind), which are all that is uploaded per frame. Smooth shading, no cut-away.
+    core.export.skin.SkinBinding. `closed=True`: back faces are culled (see MeshRenderable).
     """
 
-    def __init__(self, ctx: moderngl.Context, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray,
-                 joints: np.ndarray, weights: np.ndarray, num_joints: int, closed: bool = False) -> None:
+    def __init__(self, ctx: moderngl.Context, vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray,
+                 weights: np.ndarray, num_joints: int, closed: bool = False) -> None:
         count, k = np.shape(weights)
         if np.shape(joints) != (count, k) or k > 4 or count != len(vertices):
             raise ValueError(f"joints {np.shape(joints)} and weights {np.shape(weights)} must be (V, K <= 4) "
@@ -170,58 +175,104 @@ class SkinnedMeshRenderable(MeshRenderable):
         if len(joints) and (np.min(joints) < 0 or np.max(joints) >= num_joints):
             raise ValueError(f"joint indices must lie in [0, {num_joints}).")
         pad = ((0, 0), (0, 4 - k))
-        self._ids = np.ascontiguousarray(np.pad(joints, pad), dtype=np.int32)
-        self._weights = _f32(np.pad(weights, pad))
-        self.num_joints = num_joints
-        self._bind_center = np.append(np.mean(vertices, axis=0) if len(vertices) else np.zeros(3), 1.0)
+        vertices, faces = _f32(vertices), np.ascontiguousarray(faces, dtype=np.int32)
+        self.ctx, self.closed, self.num_joints, self.count = ctx, closed, num_joints, len(vertices)
+        self.bind_center = np.append(vertices.mean(axis=0) if len(vertices) else np.zeros(3), 1.0)
+        self.prog = load_program(ctx, "mesh", {"NUM_JOINTS": num_joints}, vertex="skinned")
+        self.buffers = {"in_position": ctx.buffer(vertices.tobytes()),
+                        "in_normal": ctx.buffer(vertex_normals(vertices, faces).tobytes()),
+                        "in_joint_ids": ctx.buffer(np.ascontiguousarray(np.pad(joints, pad), np.int32).tobytes()),
+                        "in_weights": ctx.buffer(_f32(np.pad(weights, pad)).tobytes())}
+        self.ibo = ctx.buffer(faces.tobytes())
+        formats = {"in_position": "3f", "in_normal": "3f", "in_joint_ids": "4i", "in_weights": "4f"}
+        self.vao = ctx.vertex_array(self.prog, [(b, formats[n], n) for n, b in self.buffers.items()],
+                                    index_buffer=self.ibo, index_element_size=4)
         self._feedback = None
-        super().__init__(ctx, vertices, faces, colors, closed=closed)
-        self.pose(np.tile(np.eye(4, dtype=np.float32), (num_joints, 1, 1)))
 
-    def _program(self, ctx: moderngl.Context, defines: dict) -> moderngl.Program:
-        return load_program(ctx, "mesh", {**defines, "NUM_JOINTS": self.num_joints}, vertex="skinned")
-
-    def _more_attributes(self, ctx: moderngl.Context) -> list:
-        self.vbo_ids, self.vbo_weights = ctx.buffer(self._ids.tobytes()), ctx.buffer(self._weights.tobytes())
-        return [(self.vbo_ids, "4i", "in_joint_ids"), (self.vbo_weights, "4f", "in_weights")]
-
-    def pose(self, skin: np.ndarray) -> None:
-        """One frame's (J, 4, 4) skinning matrices (row-major math layout, as mat4_bytes takes them)."""
+    def check(self, skin: np.ndarray) -> np.ndarray:
         skin = np.asarray(skin, dtype=np.float32)
         if skin.shape != (self.num_joints, 4, 4):
             raise ValueError(f"pose needs ({self.num_joints}, 4, 4) matrices, got {skin.shape}.")
-        self._skin_bytes = np.ascontiguousarray(skin.transpose(0, 2, 1)).tobytes()  # column-major, per joint
-        self.center = (skin[0] @ self._bind_center)[:3]  # follows the root joint
+        return skin
 
-    def draw(self, view: np.ndarray, proj: np.ndarray, cut_height: float = float("inf")) -> None:
-        self.prog["u_joints"].write(self._skin_bytes)
-        super().draw(view, proj, cut_height)
-
-    def skinned_vertices(self) -> np.ndarray:
-        """(V, 3) the posed vertices as the GPU computes them, read back by transform feedback (for tests, picking)."""
+    def skinned_vertices(self, skin: np.ndarray) -> np.ndarray:
+        """(V, 3) the vertices posed by `skin` as the GPU computes them, read back by transform feedback (tests)."""
         if self._feedback is None:
             src = (SHADERS / "skinned.vert").read_text()
             prog = self.ctx.program(vertex_shader=_with_defines(src, {"NUM_JOINTS": self.num_joints}),
                                     varyings=["v_world"])
-            vao = self.ctx.vertex_array(prog, [(self.vbo_pos, "3f", "in_position"),
-                                               (self.vbo_ids, "4i", "in_joint_ids"),
-                                               (self.vbo_weights, "4f", "in_weights")], skip_errors=True)
+            names = ("in_position", "in_joint_ids", "in_weights")
+            vao = self.ctx.vertex_array(prog, [(self.buffers[n], f, n) for n, f in zip(names, ("3f", "4i", "4f"))],
+                                        skip_errors=True)
             # A draw needs a complete framebuffer even with nothing rasterised (EGL contexts have none).
             target = self.ctx.simple_framebuffer((1, 1))
-            self._feedback = (prog, vao, self.ctx.buffer(reserve=max(self._count, 1) * 12), target)
+            self._feedback = (prog, vao, self.ctx.buffer(reserve=max(self.count, 1) * 12), target)
         prog, vao, out, target = self._feedback
-        prog["u_joints"].write(self._skin_bytes)
+        prog["u_joints"].write(_joint_bytes(self.check(skin)))
         previous = self.ctx.fbo
         target.use()
-        vao.transform(out, moderngl.POINTS, vertices=self._count)
+        vao.transform(out, moderngl.POINTS, vertices=self.count)
         if previous is not None and not isinstance(previous.mglo, moderngl.InvalidObject):  # still alive
             previous.use()
-        return np.frombuffer(out.read(), np.float32).reshape(-1, 3)[:self._count].copy()
+        return np.frombuffer(out.read(), np.float32).reshape(-1, 3)[:self.count].copy()
 
     def release(self) -> None:
-        for obj in (self.vbo_ids, self.vbo_weights, *(self._feedback or ())):
+        for obj in (self.vao, *self.buffers.values(), self.ibo, *(self._feedback or ())):
             obj.release()
-        super().release()
+
+
+def _joint_bytes(skin: np.ndarray) -> bytes:
+    return np.ascontiguousarray(skin.transpose(0, 2, 1)).tobytes()  # column-major, per joint
+
+
+class SkinnedBody:
+    """One posed instance of a SkinnedMesh: `pose(skin)` takes one frame's (J, 4, 4) skinning matrices (row-major
+    math layout, as mat4_bytes takes them), `color` is an RGB or RGBA tuple (alpha < 1: a translucent ghost).
+    Releasing it frees nothing on the GPU: the mesh belongs to whoever made it."""
+
+    def __init__(self, mesh: SkinnedMesh, skin: np.ndarray | None = None, color=(1.0, 1.0, 1.0)) -> None:
+        self.mesh = mesh
+        self.color = color
+        self.pose(np.tile(np.eye(4, dtype=np.float32), (mesh.num_joints, 1, 1)) if skin is None else skin)
+
+    @property
+    def color(self) -> tuple[float, float, float, float]:
+        return self._rgba
+
+    @color.setter
+    def color(self, color) -> None:
+        c = tuple(float(v) for v in color)
+        self._rgba = c if len(c) == 4 else (*c, 1.0)
+
+    @property
+    def ctx(self) -> moderngl.Context:
+        return self.mesh.ctx
+
+    @property
+    def translucent(self) -> bool:
+        return self._rgba[3] < 1.0
+
+    @property
+    def draw_order(self) -> int:
+        return TRANSLUCENT if self.translucent else OPAQUE
+
+    def pose(self, skin: np.ndarray) -> None:
+        skin = self.mesh.check(skin)
+        self.skin = skin
+        self._skin_bytes = _joint_bytes(skin)
+        self.center = (skin[0] @ self.mesh.bind_center)[:3]  # follows the root joint
+
+    def draw(self, view: np.ndarray, proj: np.ndarray, cut_height: float = float("inf")) -> None:
+        m = self.mesh
+        m.prog["u_joints"].write(self._skin_bytes)
+        m.prog["u_color"].value = self._rgba
+        draw_lit(m.ctx, m.prog, m.vao, view, proj, cut_height, m.closed, self.translucent)
+
+    def skinned_vertices(self) -> np.ndarray:
+        return self.mesh.skinned_vertices(self.skin)
+
+    def release(self) -> None:
+        pass  # the shared SkinnedMesh holds the GPU buffers
 
 
 class GridOverlay:
@@ -282,7 +333,7 @@ class GridOverlay:
         fbo.depth_mask = depth_mask
 
     def release(self) -> None:
-        for obj in (self.vao, self.vbo, self.texture, self.prog):
+        for obj in (self.vao, self.vbo, self.texture):
             obj.release()
 
 
@@ -360,5 +411,5 @@ class LineRenderable:
         self.vao.render(moderngl.TRIANGLE_STRIP)
 
     def release(self) -> None:
-        for obj in (self.vao, self.vbo_pos, self.vbo_color, self.prog):
+        for obj in (self.vao, self.vbo_pos, self.vbo_color):
             obj.release()

@@ -6,7 +6,7 @@ import moderngl
 import numpy as np
 
 from app.render.palette import class_color, semantic_colors, viridis
-from app.render.renderables import GridOverlay, MeshRenderable, SkinnedMeshRenderable
+from app.render.renderables import GridOverlay, MeshRenderable, SkinnedMesh
 from core.scene import labels as L
 from core.scene.grid import FloorGrid
 from core.scene.scene import Scene
@@ -17,9 +17,17 @@ BLOCKED_RGBA = (200, 40, 40, 120)
 BODY_COLOR = (0.93, 0.72, 0.58)
 
 
-def scene_mesh(ctx: moderngl.Context, scene: Scene) -> MeshRenderable:
-    """The scene shaded in its semantic colours, walls cut away for views from above."""
-    return MeshRenderable(ctx, scene.vertices, scene.faces, semantic_colors(scene.labels), flat=True,
+PLAIN_COLOR = (0.82, 0.81, 0.79)
+
+
+def scene_colors(scene: Scene, plain: bool = False) -> np.ndarray:
+    """(V, 3) the scene's semantic class colours, or one neutral colour for all of it."""
+    return np.tile(np.float32(PLAIN_COLOR), (len(scene.vertices), 1)) if plain else semantic_colors(scene.labels)
+
+
+def scene_mesh(ctx: moderngl.Context, scene: Scene, plain: bool = False) -> MeshRenderable:
+    """The scene shaded in its semantic colours (or plain), walls cut away for views from above."""
+    return MeshRenderable(ctx, scene.vertices, scene.faces, scene_colors(scene, plain), flat=True,
                           cut=np.isin(scene.labels, CUT_LABELS))
 
 
@@ -42,10 +50,11 @@ def body_mesh(ctx: moderngl.Context, vertices: np.ndarray, faces: np.ndarray, co
     return MeshRenderable(ctx, vertices, faces, np.asarray(color, np.float32), closed=True)
 
 
-def skinned_body_mesh(ctx: moderngl.Context, binding, color=BODY_COLOR) -> SkinnedMeshRenderable:
-    """A core.export.skin.SkinBinding drawn with GPU skinning; pose it per frame with `.pose(skin)`."""
-    return SkinnedMeshRenderable(ctx, binding.vertices, binding.faces, np.asarray(color, np.float32),
-                                 binding.joints, binding.weights, len(binding.bind), closed=True)
+def skinned_mesh(ctx: moderngl.Context, binding) -> SkinnedMesh:
+    """A core.export.skin.SkinBinding uploaded once for GPU skinning; each app.render.renderables.SkinnedBody
+    made from it is one posed body (a closed surface: back faces culled)."""
+    return SkinnedMesh(ctx, binding.vertices, binding.faces, binding.joints, binding.weights, len(binding.bind),
+                       closed=True)
 
 
 IMPOSSIBLE_RGBA = (90, 90, 90, 70)  # heatmap cells where nothing is possible

@@ -150,6 +150,16 @@ def _window(label: str, space: str, gui: Callable[[], None], no_padding: bool = 
     return w
 
 
+TEST_WATCHDOG_S = 600.0
+
+
+def _patient_test_engine() -> None:
+    """A driven session runs the pipeline several times: on a busy two-core machine that is more than the
+    test engine's default 60 s before it aborts a test (the caller's own timeout still catches a hang)."""
+    io = imgui.test_engine.get_io(hello_imgui.get_imgui_test_engine())
+    io.config_watchdog_warning = io.config_watchdog_kill_test = TEST_WATCHDOG_S
+
+
 def make_studio(scene: Scene, actions: str | None = None, seed: int = 0, samples: int = 3,
                 heatmap: bool = False, script: Script | None = None, session: str | Path | None = None,
                 autosave: Path | None = None) -> Studio:
@@ -203,6 +213,7 @@ def run_studio(scene: Scene | None, actions: str | None = None, seed: int = 0, s
         from imgui_bundle.immapp import testing
 
         studio.always_active = True
+        params.callbacks.register_tests = _patient_test_engine
         testing.run(test_function=lambda ctx: test_function(ctx, studio), runner_params=params)
     else:
         immapp.run(params)

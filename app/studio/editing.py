@@ -79,7 +79,7 @@ class AnchorDrag:
     index: int
     start_xy: np.ndarray
     start_yaw: float
-    vertices: np.ndarray  # the anchor's display mesh where the drag began
+    skin: np.ndarray  # (22, 4, 4) the anchor body's skinning matrices where the drag began
     offset: np.ndarray  # anchor xy minus the floor point grabbed, so the body does not jump to the mouse
     xy: np.ndarray
     yaw: float
@@ -88,11 +88,13 @@ class AnchorDrag:
     probed: tuple[float, float, float] | None = None
     last_probe: float = -math.inf
 
-    def ghost_vertices(self) -> np.ndarray:
+    def ghost_skin(self) -> np.ndarray:
+        """The dragged body's skinning matrices: the start pose turned about its start spot and moved to `xy`."""
         c, s = math.cos(self.yaw - self.start_yaw), math.sin(self.yaw - self.start_yaw)
-        local = self.vertices[:, :2] - self.start_xy
-        xy = local @ np.array([[c, s], [-s, c]]) + self.xy
-        return np.column_stack([xy, self.vertices[:, 2]]).astype(np.float32)
+        move = np.eye(4)
+        move[:2, :2] = [[c, -s], [s, c]]
+        move[:2, 3] = self.xy - move[:2, :2] @ self.start_xy
+        return (move @ self.skin).astype(np.float32)
 
     def ghost_rgba(self) -> tuple[float, float, float, float]:
         if self.fit is None:
@@ -143,7 +145,7 @@ class Editor:
         c = run.result.chosen_anchors[i].choice
         xy = np.asarray(c.xy, float)
         grab = xy if hit is None else hit
-        self.drag = AnchorDrag(i, xy, float(c.yaw), run.anchor_vertices[i], xy - grab, xy.copy(), float(c.yaw))
+        self.drag = AnchorDrag(i, xy, float(c.yaw), run.anchor_skins[i], xy - grab, xy.copy(), float(c.yaw))
         return True
 
     def move(self, state: StudioState, cam: Camera, px: float, py: float, w: int, h: int,

@@ -1,5 +1,5 @@
-"""The File and Edit menus and their dialogs: sessions (save, open, autosave), export of the chosen
-motion, screenshots, undo and redo with their shortcuts.
+"""The File and Edit menus and their dialogs: scenes (open any mesh file), sessions (save, open,
+autosave), export of the chosen motion, screenshots, undo and redo with their shortcuts.
 
 Exports encode on a background thread (GLB skinning takes a while) and report to the Log; a
 screenshot is read from the window's framebuffer after the UI was drawn and before it is swapped,
@@ -17,12 +17,17 @@ import numpy as np
 from imgui_bundle import imgui
 
 from app.studio import session as sessions
+from app.studio.browser import FileBrowser
 from app.studio.state import StudioState
 from app.studio.viewport import OrbitCamera, Viewport
 from core.errors import UserError
 from core.export.writer import FORMATS, ExportResult, export_motion
+from core.scene.scene import Scene
 
 CAMERA_FIELDS = ("yaw", "pitch", "distance", "ortho", "ortho_height")
+MESH_SUFFIXES = (".ply", ".obj", ".glb", ".gltf", ".stl")
+UP_CHOICES = ("auto", "z", "y", "x", "-z", "-y", "-x")  # as `scenemotion --up`; auto: detected
+UNIT_CHOICES = ("auto", "m", "cm", "mm")
 
 
 def view_of(viewport: Viewport | None, state: StudioState) -> dict:
@@ -49,7 +54,7 @@ def apply_view(view: dict, orbit: OrbitCamera, state: StudioState) -> None:
 class Files:
     state: StudioState
     viewport: Viewport | None = None
-    dialog: str | None = None  # "save" | "open" | "export" while its window is open
+    dialog: str | None = None  # "scene" | "save" | "open" | "export" while its window is open
     session_path: str = "session.json"
     export_folder: str = "exports"
     export_stem: str = ""
@@ -57,6 +62,9 @@ class Files:
     autosave: Path | None = None  # None: scripted runs and tests that did not ask for one
     pending_screenshot: Path | None = None
     pending_view: dict | None = None  # a loaded session's camera, applied once the viewport exists
+    scenes: FileBrowser = field(default_factory=lambda: FileBrowser(MESH_SUFFIXES))
+    scene_up: str = "auto"
+    scene_units: str = "auto"
     _pool: ThreadPoolExecutor = field(default_factory=lambda: ThreadPoolExecutor(1, "scenemotion-export"))
 
     # --- actions (the menus, shortcuts and tests call these) --------------------------------------
@@ -88,6 +96,24 @@ class Files:
             sessions.save_session(self.autosave, s)
         except UserError as e:
             self.state.say(f"autosave failed (the session in the window is intact): {e}")
+
+    def open_scene(self, path: str | Path, up: str = "auto", units: str = "auto") -> None:
+        """Load a scene mesh in the background; once it is in, the window shows it and runs the Pipeline
+        panel's actions there. A file that is not a usable scene is one Log line and nothing changes."""
+        def load() -> Scene:
+            from core.scene.builtin import resolve_scene
+
+            return resolve_scene(str(path), None if up == "auto" else up, None if units == "auto" else units)
+
+        def done(scene: Scene) -> str:
+            self.state.replace_scene(scene)
+            if self.viewport is not None:
+                self.viewport.show_scene(scene, self.state.plain_scene)
+            self.state.submit("run")
+            return f"opened scene {scene.name} ({path}): {scene.normalisation.describe()}"
+
+        self.state.later(self._pool.submit(load), done, f"opening scene {path}")
+        self.state.say(f"loading scene {path} ...")
 
     def open(self, path: str | Path) -> bool:
         """Open a session of this window's scene; any problem is one Log line and nothing changes."""
@@ -155,7 +181,8 @@ class Files:
     def menus(self) -> None:
         st = self.state
         if imgui.begin_menu("File"):
-            for label, dialog, tip in (("Open session...", "open", "reopen a saved session of this scene"),
+            for label, dialog, tip in (("Open scene...", "scene", "any room mesh: PLY, OBJ, GLB, glTF or STL"),
+                                       ("Open session...", "open", "reopen a saved session of this scene"),
                                        ("Save session...", "save", "actions, seeds, choices, moves, masks, view"),
                                        ("Export motion...", "export", "the chosen motion as npz / bvh / glb")):
                 if imgui.menu_item(label, "", False)[0]:
@@ -187,7 +214,7 @@ class Files:
     def dialogs(self) -> None:
         if self.dialog is None:
             return
-        titles = {"save": "Save session", "open": "Open session", "export": "Export motion"}
+        titles = {"scene": "Open scene", "save": "Save session", "open": "Open session", "export": "Export motion"}
         vp = imgui.get_main_viewport()
         imgui.set_next_window_pos(vp.get_center(), imgui.Cond_.appearing, imgui.ImVec2(0.5, 0.5))
         opened, keep = imgui.begin(titles[self.dialog], True, imgui.WindowFlags_.always_auto_resize
@@ -196,6 +223,8 @@ class Files:
             imgui.set_next_item_width(imgui.get_font_size() * 24)
             if self.dialog == "export":
                 self._export_fields()
+            elif self.dialog == "scene":
+                keep = keep and not self._scene_fields()
             else:
                 _, self.session_path = imgui.input_text("file", self.session_path)
                 _tip("a .json session file")
@@ -208,6 +237,31 @@ class Files:
         imgui.end()
         if not keep:
             self.dialog = None
+
+    def _scene_fields(self) -> bool:
+        """The Open scene dialog's browser and options; True once a scene is being opened."""
+        picked = self.scenes.show("mesh")
+        fs = imgui.get_font_size()
+        for label, attr, choices, tip in (("up", "scene_up", UP_CHOICES, "the mesh's up axis (auto: detected)"),
+                                          ("units", "scene_units", UNIT_CHOICES, "the mesh's units (auto: detected)")):
+            imgui.set_next_item_width(fs * 5)
+            current = choices.index(getattr(self, attr))
+            changed, k = imgui.combo(label, current, list(choices))
+            if changed:
+                setattr(self, attr, choices[k])
+            _tip(tip)
+            imgui.same_line()
+        imgui.new_line()
+        chosen = picked or (Path(self.scenes.path) if Path(self.scenes.path).is_file() else None)
+        imgui.begin_disabled(chosen is None)
+        if imgui.button("Open") or picked is not None:
+            self.open_scene(chosen, self.scene_up, self.scene_units)
+            imgui.end_disabled()
+            return True
+        imgui.end_disabled()
+        _tip("load the mesh and run the pipeline's actions in it (the current scene's edits and history go)")
+        imgui.same_line()
+        return False
 
     def _export_fields(self) -> None:
         _, self.export_folder = imgui.input_text("folder", self.export_folder)

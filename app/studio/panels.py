@@ -66,6 +66,11 @@ def pipeline_panel(state: StudioState) -> None:
     imgui.same_line()
     p = state.worker.progress
     if state.busy:
+        if imgui.button("Cancel"):
+            state.worker.cancel()
+            state.say("cancelled: the previous result stays on screen")
+        _tip("stop the computation; the edit stays in the history, Run computes it again")
+        imgui.same_line()
         fraction = p.done / p.total if p and p.total else 0.0
         imgui.progress_bar(fraction, imgui.ImVec2(-1, 0), f"{p.stage}: {p.note}" if p else "starting")
     else:

@@ -101,6 +101,7 @@ class StudioState:
     show_anchors: bool = True
     show_body: bool = True
     cut_walls: bool = True
+    plain_scene: bool = False  # one neutral colour instead of semantic classes
     cut_height: float = 1.2
     timeline: Timeline = field(default_factory=Timeline)
     log: list[str] = field(default_factory=list)
@@ -181,6 +182,17 @@ class StudioState:
 
     def ask_heatmap(self) -> None:
         self.worker.submit_heatmap(self.heatmap_action, self.seeds["anchors"])
+
+    def replace_scene(self, scene: Scene) -> None:
+        """Show another scene: a pipeline of its own, and none of the old scene's results, edits or
+        history (they index its anchors and floor grid); the Pipeline panel's actions, seeds and K stay."""
+        self.worker.close()
+        self.scene, self.worker = scene, Worker(scene)
+        self.run = self.heatmap = None
+        self.history = History()
+        self.hidden.clear()
+        self.selected, self.last_error = None, ""
+        self.timeline.frame = 0.0
 
     @property
     def busy(self) -> bool:

@@ -2,8 +2,11 @@
 
 Structures are `app.render` renderables registered by name (polyscope style): registering a name
 again releases the old GPU data, and what is shown is decided by the state's toggles, so a resample
-replaces data without touching the user's view settings. The camera is a Z-up turntable. The left
-button orbits unless the Editor (app.studio.editing) takes the press: a drag of an anchor or a paint stroke.
+replaces data without touching the user's view settings. Bodies (anchors, ghosts, the dragged anchor,
+the animated body) are instances of one GPU-skinned mesh per topology, uploaded once: a new run brings
+their matrices only. The camera is a Z-up turntable that zooms to the cursor and frames the selection
+(F). The left button orbits unless the Editor (app.studio.editing) takes the press: a drag of an anchor
+or a paint stroke.
 """
 
 from __future__ import annotations
@@ -20,8 +23,8 @@ from app.render.offscreen import draw_sequence
 from app.render.palette import viridis
 from app.render.path_pictures import ARROW_EVERY, arrowheads, path_colors
 from app.render.pictures import ACTION_COLORS, GHOST_ALPHA
-from app.render.renderables import GridOverlay, LineRenderable, MeshRenderable
-from app.render.views import BODY_COLOR, body_mesh, heatmap_overlay, scene_mesh, skinned_body_mesh
+from app.render.renderables import GridOverlay, LineRenderable, MeshRenderable, SkinnedBody, SkinnedMesh
+from app.render.views import BODY_COLOR, heatmap_overlay, scene_colors, scene_mesh, skinned_mesh
 from app.studio.editing import DRAG_HINT, MASK_RGBA, Editor, floor_point, masks_of
 from app.studio.state import StudioState
 from core.data.motion import FPS
@@ -84,10 +87,22 @@ class OrbitCamera:
         metres = span / max(height_px, 1.0)
         self.target = self.target - right * dx * metres + up * dy * metres
 
-    def zoom(self, wheel: float) -> None:
-        factor = 0.88 ** wheel
-        self.distance = float(np.clip(self.distance * factor, 0.3, 80.0))
+    def zoom(self, wheel: float, toward: np.ndarray | None = None) -> None:
+        """Dolly by the wheel; with `toward` (the world point under the cursor) the target moves with the
+        same factor, so that point stays under the cursor (zoom to cursor)."""
+        factor = float(np.clip(self.distance * 0.88 ** wheel, 0.3, 80.0)) / self.distance
+        self.distance *= factor
         self.ortho_height = float(np.clip(self.ortho_height * factor, 0.3, 80.0))
+        if toward is not None:
+            self.target = self.target + (1.0 - factor) * (np.asarray(toward, float) - self.target)
+
+    def focus(self, lo: np.ndarray, hi: np.ndarray, aspect: float) -> None:
+        """Look at the box lo..hi from the current direction, filling about two thirds of the view."""
+        self.target = (np.asarray(lo, float) + np.asarray(hi, float)) / 2
+        radius = max(float(np.linalg.norm(np.asarray(hi, float) - lo)) / 2, 0.3)
+        half = math.radians(self.fov_deg) / 2
+        self.distance = float(np.clip(1.5 * radius / math.sin(half) / min(aspect, 1.0), 0.5, 80.0))
+        self.ortho_height = 3.0 * radius
 
 
 def _polyline_distance(points: np.ndarray, xy: np.ndarray) -> tuple[float, int]:
@@ -152,18 +167,22 @@ class Viewport:
         self.owners: dict[str, tuple[str, int]] = {}  # name -> the Outliner item whose "hide" hides it
         self.editor = Editor()
         self.canvas = (0.0, 0.0, 1, 1)  # the image's screen x, y, width, height (for picking and tests)
-        self.register("scene", "scene", scene_mesh(ctx, state.scene))
-        self.bounds = np.asarray(state.scene.bounds, float)
         self.orbit = OrbitCamera()
-        self.orbit.preset("three_quarter", self.bounds, 16 / 9)
         self.size = (0, 0)
         self.texture = self.depth = self.fbo = None
-        self._generation = -1
-        self._heatmap_of: object = None
         self._frame_shown = -1
-        self._masks_of: tuple = ()
         self._editing = False  # the left press in progress belongs to the Editor, not the orbit
-        self._ghost_of: object = None
+        self._meshes: list[tuple[object, SkinnedMesh]] = []  # (SkinBinding, its mesh on the GPU)
+        self.show_scene(state.scene, state.plain_scene)
+
+    def show_scene(self, scene, plain: bool = False) -> None:
+        """Draw this scene (semantic colours, or `plain`) in place of the previous one and its results; frame it."""
+        for group in ("anchors", "ghosts", "paths", "body", "heatmap", "masks", "drag"):
+            self.remove_group(group)
+        self.register("scene", "scene", scene_mesh(self.ctx, scene, plain))
+        self.bounds = np.asarray(scene.bounds, float)
+        self.orbit.preset("three_quarter", self.bounds, max(self.size[0], 16) / max(self.size[1], 9))
+        self._generation, self._heatmap_of, self._masks_of = -1, None, ()
 
     # --- structures --------------------------------------------------------------------------------
 
@@ -175,6 +194,14 @@ class Viewport:
         self.groups[name] = group
         if owner is not None:
             self.owners[name] = owner
+
+    def mesh_of(self, binding) -> SkinnedMesh:
+        """The GPU mesh of a core.export.skin.SkinBinding, uploaded the first time it is asked for."""
+        for b, mesh in self._meshes:
+            if b is binding:
+                return mesh
+        self._meshes.append((binding, skinned_mesh(self.ctx, binding)))
+        return self._meshes[-1][1]
 
     def remove_group(self, group: str) -> None:
         for name in [n for n, g in self.groups.items() if g == group]:
@@ -222,25 +249,23 @@ class Viewport:
         if d is None and "drag" in self.items:
             self.remove_group("drag")
         elif d is not None and d.moved_px > 0:
-            pose = (float(d.xy[0]), float(d.xy[1]), d.yaw, d.fit)
             if "drag" not in self.items:
-                self.register("drag", "drag", body_mesh(self.ctx, d.ghost_vertices(), state.run.faces,
-                                                        d.ghost_rgba()))
-            elif pose != self._ghost_of:
-                self.items["drag"].update(vertices=d.ghost_vertices(), colors=d.ghost_rgba())
-            self._ghost_of = pose
+                self.register("drag", "drag", SkinnedBody(self.mesh_of(state.run.binding)))
+            ghost = self.items["drag"]
+            ghost.pose(d.ghost_skin())  # 22 matrices per mouse move, no vertices
+            ghost.color = d.ghost_rgba()
 
     def _upload_run(self, state: StudioState) -> None:
         run = state.run
-        r, faces = run.result, run.faces
+        r = run.result
         for group in ("anchors", "ghosts", "paths"):
             self.remove_group(group)
-        for i, (a, verts) in enumerate(zip(r.chosen_anchors, run.anchor_vertices)):
+        body, ghost = self.mesh_of(run.binding), self.mesh_of(run.ghost_binding)
+        for i, (a, skin) in enumerate(zip(r.chosen_anchors, run.anchor_skins)):
             color = ACTION_COLORS[a.choice.action] if r.anchor_valid[i] else INVALID_COLOR
-            self.register(f"anchor/{i}", "anchors", body_mesh(self.ctx, verts, faces, color), ("anchor", i))
+            self.register(f"anchor/{i}", "anchors", SkinnedBody(body, skin, color), ("anchor", i))
         for k, g in enumerate(run.ghosts):
-            self.register(f"ghost/{k}", "ghosts", body_mesh(self.ctx, g.vertices, run.ghost_faces,
-                                                            (*ACTION_COLORS[g.action], GHOST_ALPHA)),
+            self.register(f"ghost/{k}", "ghosts", SkinnedBody(ghost, g.skin, (*ACTION_COLORS[g.action], GHOST_ALPHA)),
                           ("anchor", g.anchor))
         colors = path_colors(max(run.request.paths.samples, 1))
         for i, alternatives in enumerate(r.paths):
@@ -257,7 +282,7 @@ class Viewport:
                 verts, tris = arrowheads(p.points, z + 0.001, ARROW_SIZE * width, ARROW_EVERY)
                 self.register(f"arrows/{i}/{k}", "paths", MeshRenderable(self.ctx, verts, tris, rgba, flat=True),
                               ("path", i))
-        self.register("body", "body", skinned_body_mesh(self.ctx, run.binding))
+        self.register("body", "body", SkinnedBody(body, color=BODY_COLOR))
         self._frame_shown = -1
 
     def visible(self, state: StudioState) -> list:
@@ -328,6 +353,12 @@ class Viewport:
             imgui.same_line()
         _, self.orbit.ortho = imgui.checkbox("ortho", self.orbit.ortho)
         imgui.same_line()
+        changed, state.plain_scene = imgui.checkbox("plain", state.plain_scene)
+        if changed:
+            self.items["scene"].update(colors=scene_colors(state.scene, state.plain_scene))
+        if imgui.is_item_hovered():
+            imgui.set_tooltip("the scene in one neutral colour instead of its semantic classes")
+        imgui.same_line()
         _, state.cut_walls = imgui.checkbox("cut walls", state.cut_walls)
         if imgui.is_item_hovered():
             imgui.set_tooltip("hide walls and doors above the cut height, so rooms are seen from above")
@@ -335,10 +366,15 @@ class Viewport:
         imgui.set_next_item_width(imgui.get_font_size() * 6)
         _, state.cut_height = imgui.slider_float("##cut", state.cut_height, 0.3, 3.0, "cut %.1f m")
         imgui.same_line()
+        if imgui.small_button("focus"):
+            self.focus_selection(state)
+        if imgui.is_item_hovered():
+            imgui.set_tooltip("frame the selected anchor, path or body (nothing selected: the scene); key F")
+        imgui.same_line()
         imgui.text_disabled("(mouse?)")
         if imgui.is_item_hovered():
-            imgui.set_tooltip("in the view: left drag orbits, right or middle drag pans, the wheel zooms;\n"
-                              + DRAG_HINT)
+            imgui.set_tooltip("in the view: left drag orbits, right or middle drag pans, the wheel zooms to the\n"
+                              "cursor, F frames the selection;\n" + DRAG_HINT)
         self.editor.toolbar(state)
 
     def _mouse(self, state: StudioState, height_px: int) -> None:
@@ -361,7 +397,37 @@ class Viewport:
             elif imgui.is_mouse_down(imgui.MouseButton_.right) or imgui.is_mouse_down(imgui.MouseButton_.middle):
                 self.orbit.pan(dx, dy, height_px)
         if imgui.is_item_hovered() and io.mouse_wheel != 0.0:
-            self.orbit.zoom(io.mouse_wheel)
+            self.orbit.zoom(io.mouse_wheel, self._under_cursor(cam, px, py, w, h))
+        if imgui.is_window_hovered() and not io.want_text_input and imgui.is_key_pressed(imgui.Key.f, False):
+            self.focus_selection(state)
+
+    def _under_cursor(self, cam: Camera, px: float, py: float, w: int, h: int) -> np.ndarray | None:
+        """The floor point under the cursor, if it lies in (or near) the scene."""
+        hit = floor_point(cam, px, py, w, h)
+        lo, hi = self.bounds[0, :2] - 1.0, self.bounds[1, :2] + 1.0
+        return None if hit is None or (hit < lo).any() or (hit > hi).any() else np.append(hit, 0.0)
+
+    def selection_box(self, state: StudioState) -> tuple[np.ndarray, np.ndarray]:
+        """World box of the selected anchor, path or the body at the current frame; the scene without one."""
+        run, sel = state.run, state.selected
+        if run is not None and sel is not None:
+            kind, i = sel
+            if kind == "anchor" and i < len(run.anchor_vertices):
+                v = run.anchor_vertices[i]
+                return v.min(0), v.max(0)
+            if kind == "path" and i < len(run.result.chosen_paths):
+                p = np.asarray(run.result.chosen_paths[i].points, float)
+                return np.append(p.min(0), 0.0), np.append(p.max(0), 1.7)
+            trans = np.asarray(run.result.motion.trans, float)
+            if kind == "motion" and len(trans):
+                pelvis = trans[int(np.clip(round(state.timeline.frame), 0, len(trans) - 1))]
+                return pelvis - (0.6, 0.6, 1.0), pelvis + (0.6, 0.6, 0.9)
+        return self.bounds[0], self.bounds[1]
+
+    def focus_selection(self, state: StudioState) -> None:
+        """F: frame the selection (or, with none, the whole scene) from the current direction."""
+        lo, hi = self.selection_box(state)
+        self.orbit.focus(lo, hi, max(self.size[0], 1) / max(self.size[1], 1))
 
     def _hover_tooltip(self, state: StudioState) -> None:
         """Cell score, path length and cost, frame: once the mouse rests on the view and nothing is dragged."""
@@ -457,6 +523,9 @@ class Viewport:
         for r in self.items.values():
             r.release()
         self.items.clear()
+        for _, mesh in self._meshes:
+            mesh.release()
+        self._meshes.clear()
         for obj in (self.fbo, self.texture, self.depth):
             if obj is not None:
                 obj.release()

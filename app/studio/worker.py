@@ -3,12 +3,14 @@
 The UI submits jobs and polls for what came back once per frame. A new run supersedes the pending
 one and cancels the one in progress (through the pipeline's cancel Event), so dragging a seed slider
 never queues a backlog. Everything the viewport needs that costs more than a frame (posing every
-motion frame's skinning matrices, the ghost bodies, a heatmap) is computed here too. The animated body
-is skinned on the GPU (app.render.renderables.SkinnedMeshRenderable): only 22 matrices change per frame.
+motion frame's skinning matrices, the anchors' and ghosts' poses, a heatmap) is computed here too. Every
+body on screen is skinned on the GPU (app.render.renderables.SkinnedBody): a delivery is matrices, not
+meshes, so its arrival uploads next to nothing and the animated body changes 22 matrices per frame.
 """
 
 from __future__ import annotations
 
+import os
 import threading
 import traceback
 from dataclasses import dataclass
@@ -18,7 +20,8 @@ import torch
 
 from core.anchors.placement import placed_vertices
 from core.errors import UserError
-from core.export.skin import SkinBinding, anny_skin_binding, skinning_matrices
+from core.data.static_poses import canonical_pose
+from core.export.skin import SkinBinding, anny_skin_binding, placed_skin, skinning_matrices
 from core.pipeline import Cancelled, Pipeline, Progress, Request, Result
 from core.scene.grid import FloorGrid
 from core.scene.scene import Scene
@@ -28,14 +31,16 @@ GHOST_MIN_DISTANCE = 0.25  # m: a candidate this close to the chosen anchor woul
 # Translucent ghosts use Anny's coarse mesh (1.2k vertices, 11x fewer triangles than the display mesh):
 # they look the same at a ghost's alpha and size, and each costs llvmpipe two passes.
 GHOST_TOPOLOGY = "scoring"
+MatrixStack = np.ndarray  # (22, 4, 4) float32 skinning matrices of one body (see core.export.skin)
 HEATMAP_POSES = 8  # as `scenemotion render --show heatmap`: best over a few poses shows every usable seat
+WORKER_NICENESS = 10  # the pipeline thread's nice value above the UI's
 
 
 @dataclass(frozen=True)
 class Ghost:
     anchor: int
     action: str
-    vertices: np.ndarray  # (V, 3) GHOST_TOPOLOGY mesh, world
+    skin: MatrixStack  # posed and placed, for the GHOST_TOPOLOGY binding
 
 
 @dataclass(frozen=True)
@@ -44,12 +49,12 @@ class RunDelivery:
 
     request: Request
     result: Result
-    anchor_vertices: list[np.ndarray]  # per chosen anchor, (V, 3) display mesh, world
+    anchor_vertices: list[np.ndarray]  # per chosen anchor, (V, 3) display mesh, world (for picking)
+    anchor_skins: list[MatrixStack]  # per chosen anchor, posed and placed, for `binding`
     ghosts: list[Ghost]  # the other alternatives and runner-up candidates
-    skin: np.ndarray  # (T, 22, 4, 4) float32 skinning matrices of every motion frame (see core.export.skin)
+    skin: np.ndarray  # (T, 22, 4, 4) float32 skinning matrices of every motion frame
     binding: SkinBinding  # the display mesh in its bind pose, with its joints and weights
-    faces: np.ndarray  # (F, 3) display mesh triangles
-    ghost_faces: np.ndarray  # (F', 3) GHOST_TOPOLOGY mesh triangles
+    ghost_binding: SkinBinding  # the GHOST_TOPOLOGY mesh's
 
 
 @dataclass(frozen=True)
@@ -76,7 +81,16 @@ def _skin_frames(result: Result) -> tuple[np.ndarray, SkinBinding]:
     return skin.astype(np.float32), binding
 
 
-def _ghosts(request: Request, result: Result) -> list[Ghost]:
+def _placed_skin(binding: SkinBinding, body, xy, yaw: float, z: float) -> MatrixStack:
+    """The skinning matrices of an anchor body (core.anchors.placement.PosedBody) placed at xy, yaw, z."""
+    from core.body.anny_body import anny_body
+
+    pose = canonical_pose(body.pose)
+    skin = skinning_matrices(binding, pose.trans.numpy(), pose.rotations.numpy(), anny_body().skeleton())[0]
+    return placed_skin(skin, xy, yaw, z).astype(np.float32)
+
+
+def _ghosts(request: Request, result: Result, binding: SkinBinding) -> list[Ghost]:
     out = []
     for i, (alternatives, chosen) in enumerate(zip(result.anchors, result.chosen_anchors)):
         k = request.anchors.chosen(i)
@@ -88,8 +102,17 @@ def _ghosts(request: Request, result: Result) -> list[Ghost]:
             if len(kept) > GHOSTS_PER_ANCHOR or min(np.linalg.norm(xy - p) for p in kept) < GHOST_MIN_DISTANCE:
                 continue
             kept.append(xy)
-            out.append(Ghost(i, c.action, placed_vertices(body, c.xy, c.yaw, c.z, topology=GHOST_TOPOLOGY)))
+            out.append(Ghost(i, c.action, _placed_skin(binding, body, c.xy, c.yaw, c.z)))
     return out
+
+
+def _lower_priority() -> None:
+    """Make the calling thread yield the CPU to the UI thread and llvmpipe's rasteriser threads: on Linux a
+    thread has its own nice value, so only the pipeline runs at lower priority. Elsewhere a no-op."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), WORKER_NICENESS)
+    except (AttributeError, OSError):  # no per-thread priorities here, or not allowed: the studio still works
+        pass
 
 
 class Worker:
@@ -124,6 +147,12 @@ class Worker:
             self._heatmap = (action, seed)
             self._wake.notify()
 
+    def cancel(self) -> None:
+        """Stop the run in progress at its next check and drop the queued jobs; what is on screen stays."""
+        with self._wake:
+            self._run = self._heatmap = None
+            self._cancel.set()
+
     def poll(self) -> list[RunDelivery | HeatmapDelivery | Failure]:
         with self._wake:
             out, self._out = self._out, []
@@ -141,6 +170,7 @@ class Worker:
 
     def _loop(self) -> None:
         torch.set_num_threads(1)  # the UI thread and llvmpipe need the other core
+        _lower_priority()
         while True:
             with self._wake:
                 while not self._stop and self._run is None and self._heatmap is None:
@@ -173,13 +203,14 @@ class Worker:
         result = self.pipeline.run(request, self._cancel)
         if self._cancel.is_set():
             return None
-        anchors = [placed_vertices(a.body, a.choice.xy, a.choice.yaw, a.choice.z) for a in result.chosen_anchors]
+        chosen = result.chosen_anchors
+        anchors = [placed_vertices(a.body, a.choice.xy, a.choice.yaw, a.choice.z) for a in chosen]
         self.progress = Progress("skinning", 0, 1, f"{len(result.motion)} frames")
         skin, binding = _skin_frames(result)
-        from core.body.anny_body import anny_body
-
-        return RunDelivery(request, result, anchors, _ghosts(request, result), skin, binding, binding.faces,
-                           anny_body().faces(GHOST_TOPOLOGY).numpy())
+        anchor_skins = [_placed_skin(binding, a.body, a.choice.xy, a.choice.yaw, a.choice.z) for a in chosen]
+        ghost_binding = anny_skin_binding(topology=GHOST_TOPOLOGY)
+        return RunDelivery(request, result, anchors, anchor_skins, _ghosts(request, result, ghost_binding), skin,
+                           binding, ghost_binding)
 
     def _do_heatmap(self, action: str, seed: int) -> HeatmapDelivery:
         from core.anchors.stage import validity_heatmap

@@ -57,9 +57,10 @@ def _top_influences(dense: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 @functools.lru_cache(maxsize=8)
-def anny_skin_binding(phenotype: Phenotype = Phenotype(), max_influences: int = 4) -> SkinBinding:
-    """Anny's display mesh of a body shape, bound to the SMPL-22 joints."""
-    model = _anny_model(TOPOLOGIES["display"])
+def anny_skin_binding(phenotype: Phenotype = Phenotype(), max_influences: int = 4,
+                      topology: str = "display") -> SkinBinding:
+    """Anny's mesh of a body shape (its display or coarse scoring topology), bound to the SMPL-22 joints."""
+    model = _anny_model(TOPOLOGIES[topology])
     labels = list(model.bone_labels)
     with torch.no_grad():
         ref = model(None, phenotype_kwargs=phenotype.as_dict())
@@ -91,6 +92,14 @@ def skinning_matrices(binding: SkinBinding, trans: np.ndarray, rotations: np.nda
     world = np.tile(np.eye(4), (*pos.shape[:-1], 1, 1))
     world[..., :3, :3], world[..., :3, 3] = glob.numpy(), pos.numpy()
     return world @ np.linalg.inv(binding.bind)
+
+
+def placed_skin(skin: np.ndarray, xy, yaw: float, z: float) -> np.ndarray:
+    """(..., 22, 4, 4) skinning matrices of a body turned by `yaw` about +Z and moved by (x, y, z): the
+    rigid placement of core.anchors.placement, applied to the posed body."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    place = np.array([[c, -s, 0, xy[0]], [s, c, 0, xy[1]], [0, 0, 1, z], [0, 0, 0, 1]])
+    return (place @ skin).astype(skin.dtype)
 
 
 def linear_blend_skinning(binding: SkinBinding, skin: np.ndarray) -> np.ndarray:

@@ -5,7 +5,8 @@ like a user's).
 Run as a script (`python tests/app/test_studio.py OUT.json`) this file is the driven app: it runs the
 pipeline, clicks "Resample paths", drags an anchor, paints an avoid stroke, undoes and redoes, saves a
 session, exports and takes screenshots, and writes what the state held at each step to OUT.json.
-`python tests/app/test_studio.py --load SESSION OUT.json` opens a session in a fresh app and reports.
+`python tests/app/test_studio.py --load SESSION OUT.json` opens a session in a fresh app and reports;
+`--view MESH OUT.json` drives the view tools (focus, zoom to cursor, plain) and opens MESH from File > Open scene.
 """
 
 from __future__ import annotations
@@ -156,6 +157,38 @@ def test_export_writes_three_formats_and_screenshot_button(driven):
     shot = _image(e["screenshot"])
     assert shot.shape == (SIZE[1], SIZE[0], 3)
     assert _new_orange(shot, _image(driven[0]["paint"]["before_png"])) > 1200, "the screenshot misses the mask"
+
+
+def test_view_tools_and_opening_a_users_mesh_from_the_dialog(display, tmp_path):
+    """F frames the selected anchor, the wheel zooms to the cursor, "plain" recolours the scene, and File >
+    Open scene loads a Y-up centimetre PLY the studio has never seen, then runs the actions there."""
+    import trimesh
+
+    from core.scene.io import TO_Z_UP
+    from core.scene.procedural import generate_room
+
+    room = generate_room(100_004, "living_room")
+    mesh = tmp_path / "my_room.ply"
+    trimesh.Trimesh(room.vertices @ TO_Z_UP["y"] * 100.0, room.faces, process=False).export(mesh)
+    np.save(tmp_path / "my_room.labels.npy", room.labels)
+    out = tmp_path / "view.json"
+    got = _studio(display, str(Path(__file__).resolve()), "--view", str(mesh), str(out))
+    assert got.returncode == 0, (got.stdout + got.stderr)[-3000:]
+    v = json.loads(out.read_text())
+    assert np.linalg.norm(np.array(v["target_after_f"][:2]) - v["anchor_center"][:2]) < 0.05
+    assert v["distance_after_f"] < 0.6 * v["distance_before_f"]
+    assert np.linalg.norm(np.array(v["under_cursor_after_zoom"]) - v["under_cursor_before_zoom"]) < 0.05
+    assert v["distance_after_zoom"] < v["distance_after_f"]
+    plain, semantic = _image(v["plain_png"]), _image(v["semantic_png"])
+    changed = np.abs(plain - semantic).sum(-1) > 30
+    assert changed.mean() > 0.05, "the plain toggle did not recolour the scene"
+    assert v["dialog_closed"] and v["scene_name"] == "my_room" and v["actions"] == ["sit", "stand"]
+    assert v["history"] == 0  # nothing to undo: the old scene's edits do not carry over to the new one
+    assert "Y-up" in v["log"] and "centimetres" in v["log"], v["log"]
+    lo, hi = room.bounds[0, :2] - 0.1, room.bounds[1, :2] + 0.1
+    assert all(np.all(np.array(xy) >= lo) and np.all(np.array(xy) <= hi) for xy in v["anchors_xy"])
+    opened = _viewport_region(_image(v["opened_png"]))
+    assert (np.abs(opened - BACKGROUND).max(axis=-1) > 12).mean() > 0.3, "the new scene is not drawn"
 
 
 def test_cli_session_refuses_a_corrupt_file_in_one_sentence(display, tmp_path):
@@ -372,9 +405,78 @@ def _load(session: Path, out: Path) -> None:
     out.write_text(json.dumps(report))
 
 
+def _view(mesh: Path, out: Path) -> None:
+    from imgui_bundle import imgui
+    from imgui_bundle.immapp import testing
+
+    from app.studio.app import run_studio
+    from app.studio.editing import floor_point
+    from core.scene.builtin import resolve_scene
+
+    report: dict = {}
+
+    def settled(ctx, studio, ready) -> None:
+        for _ in range(20000):
+            if ready() and not studio.state.busy and not studio.state.jobs:
+                ctx.yield_(2)
+                return
+            ctx.yield_()
+        raise RuntimeError("the studio never settled")
+
+    def test(ctx, studio) -> None:
+        state, vp = studio.state, studio.viewport
+        settled(ctx, studio, lambda: state.run is not None)
+        x0, y0, w, h = vp.canvas
+        # --- F frames the selected anchor ---------------------------------------------------------
+        state.selected = ("anchor", 0)
+        report["anchor_center"] = [float(c) for c in state.run.anchor_vertices[0].mean(0)]
+        report["distance_before_f"] = vp.orbit.distance
+        ctx.mouse_move_to_pos(imgui.ImVec2(x0 + w / 2, y0 + h / 2))
+        ctx.key_press(imgui.Key.f)
+        ctx.yield_(2)
+        report["target_after_f"] = [float(c) for c in vp.orbit.target]
+        report["distance_after_f"] = vp.orbit.distance
+        # --- the wheel zooms to the cursor: the floor point under it stays put ------------------------
+        px, py = w * 0.7, h * 0.6
+        ctx.mouse_move_to_pos(imgui.ImVec2(x0 + px, y0 + py))
+        report["under_cursor_before_zoom"] = [float(c) for c in floor_point(vp.orbit.camera(), px, py, w, h)]
+        ctx.mouse_wheel(imgui.ImVec2(0.0, 2.0))
+        ctx.yield_(2)
+        report["under_cursor_after_zoom"] = [float(c) for c in floor_point(vp.orbit.camera(), px, py, w, h)]
+        report["distance_after_zoom"] = vp.orbit.distance
+        # --- plain shading ------------------------------------------------------------------------------
+        vp.orbit.preset("three_quarter", vp.bounds, w / h)
+        report["semantic_png"] = str(out.with_name("semantic.png"))
+        testing.capture(ctx, report["semantic_png"])
+        ctx.set_ref("Viewport")
+        ctx.item_click("**/plain")
+        report["plain_png"] = str(out.with_name("plain.png"))
+        testing.capture(ctx, report["plain_png"])
+        ctx.item_click("**/plain")
+        # --- File > Open scene: type the path in the dialog's field, Enter ------------------------------
+        studio.files.dialog = "scene"
+        ctx.yield_(2)
+        ctx.set_ref("Open scene")
+        ctx.item_input_value("**/mesh##path", str(mesh))  # types it and presses Enter, which opens it
+        report["dialog_closed"] = studio.files.dialog is None
+        settled(ctx, studio, lambda: state.scene.name == mesh.stem and state.run is not None)
+        report["scene_name"] = state.scene.name
+        report["actions"] = list(state.run.request.actions)
+        report["history"] = len(state.history.past)
+        report["anchors_xy"] = [[float(v) for v in a.choice.xy] for a in state.run.result.chosen_anchors]
+        report["log"] = " | ".join(state.log[-6:])
+        report["opened_png"] = str(out.with_name("opened.png"))
+        testing.capture(ctx, report["opened_png"])
+
+    run_studio(resolve_scene("studio"), "sit,stand", samples=1, test_function=test)
+    out.write_text(json.dumps(report))
+
+
 if __name__ == "__main__":
     sys.path.insert(0, str(ROOT))
     if sys.argv[1] == "--load":
         _load(Path(sys.argv[2]), Path(sys.argv[3]))
+    elif sys.argv[1] == "--view":
+        _view(Path(sys.argv[2]), Path(sys.argv[3]))
     else:
         _drive(Path(sys.argv[1]))
