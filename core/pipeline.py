@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from core.anchors.optimise import OptimiseConfig
-from core.anchors.placement import PlacementScene, score_at
+from core.anchors.placement import PlacementScene, score_at, settle_height
 from core.anchors.stage import PlacedAnchor, parse_actions, place_anchors
 from core.body.rotations import matrix_to_axis_angle, rotation_z
 from core.data.motion import FPS, Motion
@@ -308,7 +308,8 @@ class Pipeline:
             a = chosen[e.index]
             score, z = self._fit(a, e.xy, e.yaw)
             valid[e.index] = bool(np.isfinite(score))
-            rest = z if valid[e.index] else a.choice.z  # an unfitting spot keeps the old resting height
+            # An unfitting spot keeps the old resting height; a fitting one settles as a sampled anchor does.
+            rest = settle_height(self.placement, a.body, e.xy, e.yaw, z) if valid[e.index] else a.choice.z
             choice = replace(a.choice, xy=np.asarray(e.xy, float), yaw=float(e.yaw), z=rest,
                              cell=tuple(int(v) for v in self.placement.grid.cell_of(np.asarray(e.xy))), score=score)
             chosen[e.index] = PlacedAnchor(choice, a.body, ())

@@ -46,6 +46,10 @@ SEAT_REACH = 0.2  # m in front of the pelvis that a seat must carry
 NOMINAL_BED = 0.5  # m: the support height given to a sampled lying pose before the height search
 UNDERSIDE = 0.12  # m: a lying body's vertices this close to the mattress form its underside
 MAX_GAP = 0.15  # m: an underside vertex farther than this above the surface below it hangs off
+# A chosen anchor's deepest vertex (the whole scoring mesh, not the scored subset) is lifted to at most
+# this far inside what carries it: a seat cushion gives a little, and issue 7 allows 3 cm of sinking.
+SINK_LIMIT = 0.025
+MAX_SETTLE_LIFT = 0.06  # m: a body needing more than this to come out is left for validity to judge
 
 
 @dataclass(frozen=True)
@@ -386,6 +390,23 @@ def _score(body: PosedBody, cand, sets, w: ScoringWeights):
     score[keep] = torch.where(ok, torch.exp(-cost), torch.nan)
     rest[keep] = torch.where(ok, dz, torch.nan)
     return score, rest
+
+
+def settle_height(ps: PlacementScene, body: PosedBody, xy, yaw: float, z: float) -> float:
+    """The resting offset `z`, raised until no vertex of the body's whole scoring mesh is deeper than
+    SINK_LIMIT in the scene (the scoring passes test a subset of the vertices; between them a thigh can
+    sink a few centimetres more into a cushion). At most MAX_SETTLE_LIFT higher."""
+    v = torch.from_numpy(np.asarray(body.vertices, np.float32))
+    xy_t, yaw_t = torch.tensor(np.asarray(xy, np.float32)[None]), torch.tensor([yaw], dtype=torch.float32)
+    lift = 0.0
+    with torch.no_grad():
+        world = _world(v, xy_t, yaw_t, torch.tensor([z], dtype=torch.float32))[0]
+        for _ in range(3):  # a sloped surface gives back less than the lift: repeat
+            deepest = float(ps.sdf(world + torch.tensor([0.0, 0.0, lift])).min())
+            if deepest >= -SINK_LIMIT or lift >= MAX_SETTLE_LIFT:
+                break
+            lift = min(lift + (-SINK_LIMIT - deepest), MAX_SETTLE_LIFT)
+    return float(z + lift)
 
 
 def placed_vertices(body: PosedBody, xy: np.ndarray, yaw: float, z: float, topology: str = "display") -> np.ndarray:

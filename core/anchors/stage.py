@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from core.anchors.optimise import OptimiseConfig, optimise_rigid
-from core.anchors.placement import PlacementScene, PosedBody, nan_best, score_pose
+from core.anchors.placement import PlacementScene, PosedBody, nan_best, score_pose, settle_height
 from core.anchors.pose_cvae import PoseCVAE
 from core.anchors.refiner import PlaceRefiner, refine
 from core.anchors.sampling import Choice, SamplingConfig, choose, top_candidates
@@ -85,6 +85,7 @@ def place_anchors(ps: PlacementScene, actions: list[str], model: PoseCVAE, seed:
             choice = refine(ps, body, choice, refiner, refine_gen)
         if optimise is not None:
             choice = polish(ps, body, choice, optimise)
+        choice = replace(choice, z=settle_height(ps, body, choice.xy, choice.yaw, choice.z))
         out.append(PlacedAnchor(choice, body, tuple(top_candidates(placements, action, chosen, config, ghosts))))
         chosen.append(choice)
     return out

@@ -4,8 +4,8 @@ The network's frames are close to, not exactly at, the anchors, its feet slide a
 and a hand or knee may graze furniture. In order:
 1. penetration push-out: a smooth per-frame pelvis offset, found by Gauss-Newton on the scene SDF at
    the body's scoring vertices, that lifts or moves the body out of what it is inside of and lowers a
-   resting (sit/lie/stand/squat-labelled) body that floats above everything onto its support; a
-   walking body is never lifted off what it was on;
+   body that floats above everything onto its support (nobody in these motions jumps: some part of
+   a body always rests on the floor, a seat or a bed); a body is never lifted off what it was on;
 2. foot planting: while an ankle (or toe) is within reach of the floor, it is pinned where it
    stands, and the leg is re-solved with the analytic leg IK (core.data.legik);
    After planting, a second push-out (the same, from the planted pose) takes out what the re-solved
@@ -40,9 +40,9 @@ class PostOptConfig:
     push_steps: int = 8  # Gauss-Newton iterations of the push-out
     push_margin: float = 0.005  # m: vertices deeper than this inside the scene are pushed out
     push_weight: float = 1e3  # per penetrating vertex
-    float_target: float = 0.005  # m: a resting body's lowest vertex is lowered to this height above its support
-    float_tolerance: float = 0.02  # m: a resting body floating less than this is left alone
-    float_weight: float = 1e4  # per floating resting frame
+    float_target: float = 0.005  # m: a floating body's lowest vertex is lowered to this height above its support
+    float_tolerance: float = 0.02  # m: a body floating less than this is left alone
+    float_weight: float = 1e4  # per floating frame
     push_rest: float = 1.0  # weights of the offset's size, frame-to-frame change and acceleration
     push_smooth: float = 100.0
     push_accel: float = 2000.0
@@ -97,26 +97,18 @@ def _sdf_gradient(sdf: SDFGrid, points: torch.Tensor, h: float) -> np.ndarray:
     return ((s[0] - s[1]) / (2 * h)).double().numpy()
 
 
-def resting_frames(motion: Motion) -> np.ndarray:
-    """(T,) bool: frames labelled with a resting action (anything but "walk"); none when unlabelled."""
-    if motion.actions is None:
-        return np.zeros(len(motion), bool)
-    return np.asarray(motion.actions).astype(str) != "walk"
-
-
 def push_out(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
     """Shift the pelvis per frame (smoothly, ends fixed) until the body's vertices leave the scene, and
-    lower a resting body that floats above everything onto its support.
+    lower a body that floats above everything onto its support.
 
-    Gauss-Newton on  sum_v relu(-sdf - margin)^2  (every PUSH_EVERY-th scoring vertex) + on resting
-    frames relu(min_v sdf - float_target)^2 (any other frame: relu(min_v sdf - its own starting
-    clearance, at least float_tolerance)^2), plus a quadratic penalty on the offset's size, velocity and
-    acceleration; the linearised problem of all frames at once is one banded solve per iteration."""
+    Gauss-Newton on  sum_v relu(-sdf - margin)^2  (every PUSH_EVERY-th scoring vertex) + on frames
+    floating more than float_tolerance relu(min_v sdf - float_target)^2 (any other frame: relu(min_v sdf
+    - float_tolerance)^2, so a push-out never lifts it clear of its support), plus a quadratic penalty
+    on the offset's size, velocity and acceleration; the linearised problem of all frames at once is one
+    banded solve per iteration."""
     with torch.no_grad():
         verts = anny_body().forward(motion.pose(), topology="scoring").vertices.float()[:, ::PUSH_EVERY]
     n = len(motion)
-    rest = resting_frames(motion)
-    rest[[0, -1]] = False
     if n < 3:
         return motion
     smooth = np.kron(_smoothing(n, cfg)[1:-1, 1:-1], np.eye(3))  # the end frames stay where they are
@@ -129,9 +121,11 @@ def push_out(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
         depth = -s - cfg.push_margin  # > 0: inside the scene by more than the margin
         active = depth > 0
         low = s.argmin(1)
-        if it == 0:  # a resting body is lowered onto its support; any other is not lifted off what it was on
-            ceiling = np.where(rest, cfg.float_target, np.maximum(s.min(1), cfg.float_tolerance))
-            if not active[1:-1].any() and not (rest & (s.min(1) > cfg.float_tolerance)).any():
+        if it == 0:  # a floating body is lowered onto its support; any other is not lifted off it
+            floats = s.min(1) > cfg.float_tolerance
+            floats[[0, -1]] = False
+            ceiling = np.where(floats, cfg.float_target, cfg.float_tolerance)
+            if not active[1:-1].any() and not floats.any():
                 return motion
         floating = s[rows, low] > ceiling
         floating[[0, -1]] = False

@@ -50,3 +50,32 @@ def test_scores_are_reproducible(bedroom):
     p = sample_poses("sit", 1, np.random.default_rng(3))[0]
     a, b = score_pose(bedroom, PosedBody.of(p)), score_pose(bedroom, PosedBody.of(p))
     assert np.array_equal(a.score, b.score, equal_nan=True)
+
+
+def test_a_chosen_anchor_settles_out_of_what_carries_it(bedroom):
+    """settle_height lifts a body whose whole scoring mesh sinks deeper than SINK_LIMIT (the scored subset
+    can miss a thigh), and leaves one that already rests within it alone."""
+    import torch
+
+    from core.anchors.placement import MAX_SETTLE_LIFT, SINK_LIMIT, _world, settle_height
+
+    p = sample_poses("lie", 1, np.random.default_rng(0))[0]  # on the bed: a chair's thin seat is shallow inside
+    body = PosedBody.of(p)
+    s = score_pose(bedroom, body)
+    i, j, k = np.argwhere(np.isfinite(s.score))[np.nanargmax(s.score[np.isfinite(s.score)])]
+    xy, yaw = bedroom.grid.center_of(np.array([i, j])), 2 * np.pi * k / s.score.shape[-1]
+
+    def deepest(z: float) -> float:
+        v = _world(torch.from_numpy(body.vertices.astype(np.float32)), torch.tensor(xy[None], dtype=torch.float32),
+                   torch.tensor([yaw], dtype=torch.float32), torch.tensor([z], dtype=torch.float32))[0]
+        return float(bedroom.sdf(v).min())
+
+    z = float(s.z[i, j, k])
+    sunk = z
+    while deepest(sunk) > -SINK_LIMIT - 0.008:  # pressed into the mattress
+        sunk -= 0.005
+        assert sunk > z - 0.1
+    lifted = settle_height(bedroom, body, xy, yaw, sunk)
+    assert sunk < lifted <= sunk + MAX_SETTLE_LIFT and deepest(lifted) >= -SINK_LIMIT - 0.005
+    rested = settle_height(bedroom, body, xy, yaw, lifted + 0.01)
+    assert rested == pytest.approx(lifted + 0.01)  # within the limit already: unchanged

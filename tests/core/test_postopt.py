@@ -1,5 +1,5 @@
-"""Post-optimisation against a synthetic scene: a sinking body is pushed out, a floating resting one is
-lowered onto its support (a walking one is not), and both ends still equal the anchors."""
+"""Post-optimisation against a synthetic scene: a sinking body is pushed out, a floating one (resting or
+walking) is lowered onto its support, and both ends still equal the anchors."""
 
 from __future__ import annotations
 
@@ -66,12 +66,11 @@ def test_a_sinking_body_is_pushed_out(floor):
     assert np.abs(np.diff(out.trans, 2, axis=0)).max() < 0.01  # smooth: no jerk in the pelvis
 
 
-def test_a_floating_resting_body_is_lowered_and_a_walking_one_is_not(floor):
-    m, start, end = _standing(_bump(0.08), "stand")
+@pytest.mark.parametrize("action", ["stand", "walk"])
+def test_a_floating_body_is_lowered_onto_its_support(floor, action):
+    m, start, end = _standing(_bump(0.08), action)
     assert scene_fit(m, floor, step=1).max_float > 0.07
     out = postoptimise(m, floor, start, end)
     after = scene_fit(out, floor, step=1)
     assert after.max_float < 0.03 and after.max_sink < 0.03
     assert _ends_matched(out, start, end)
-    walking, start, end = _standing(_bump(0.08), "walk")
-    assert scene_fit(postoptimise(walking, floor, start, end), floor, step=1).max_float > 0.06
