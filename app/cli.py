@@ -225,15 +225,34 @@ TRAINERS = {
 }
 
 
+# `train all` runs these lanes side by side, one process and one core each (a lane trains its models in
+# order): the models are independent, and one small model's training keeps only about one core busy.
+# Balanced on measured times: stage 1 and the encoder, ~22 min; the mapper and the motion CVAE, ~21 min.
+TRAIN_LANES = (("pose", "refiner", "encoder"), ("mapper", "motion"))
+
+
 def cmd_train(args: argparse.Namespace) -> None:
     import time
 
-    names = list(TRAINERS) if args.model == "all" else [args.model]
+    from core.parallel import ordered_map
+
     t0 = time.perf_counter()
-    for name in names:
+    if args.model != "all":
+        _train_one(args.model, args)
+        return
+    jobs = [(lane, args) for lane in TRAIN_LANES]
+    if args.quick:  # seconds of work: not worth spawning processes for
+        for job in jobs:
+            _train_lane(job)
+    else:
+        ordered_map(_train_lane, jobs, serial_below=1)
+    print(f"all {len(TRAINERS)} models in {time.perf_counter() - t0:.0f} s")
+
+
+def _train_lane(job: tuple[tuple[str, ...], argparse.Namespace]) -> None:
+    lane, args = job
+    for name in lane:
         _train_one(name, args)
-    if len(names) > 1:
-        print(f"all {len(names)} models in {time.perf_counter() - t0:.0f} s")
 
 
 def _train_one(name: str, args: argparse.Namespace) -> None:
@@ -259,7 +278,7 @@ def _train_one(name: str, args: argparse.Namespace) -> None:
     if sys.stderr.isatty():
         print(file=sys.stderr)
     print(f"{out}  ({result.steps} steps, {result.seconds:.0f} s training, {time.perf_counter() - t0:.0f} s "
-          f"with data; final loss {result.final['loss']:.4f})")
+          f"with data; final loss {result.final['loss']:.4f})", flush=True)
 
 
 # table -> (module, function `fn(scenes=, samples=, seed=, progress=) -> core.metrics.table.Table`)

@@ -226,7 +226,7 @@ class Recipe:
 
 
 FULL = Recipe(count=20_000, val_count=1_000,
-              train=TrainConfig(epochs=120, batch_size=256, lr=1e-3, weight_decay=1e-4, log_every=200))
+              train=TrainConfig(epochs=60, batch_size=256, lr=1e-3, weight_decay=1e-4, log_every=200))
 QUICK = Recipe(count=300, val_count=100, train=TrainConfig(epochs=6, batch_size=32, lr=1e-3, log_every=0))
 
 

@@ -83,22 +83,31 @@ def refiner_examples(ps: PlacementScene, body: PosedBody, rng: np.random.Generat
     return {**{k: v.numpy() for k, v in batch.items()}, "target": target.astype(np.float32)}
 
 
-def refiner_dataset(seeds: list[int], poses_per_action: int, rng_seed: int, cfg: RefinerConfig,
-                    progress: Callable[[dict], None] | None = None) -> tuple[dict[str, np.ndarray], dict]:
-    """Examples from the procedural training rooms `seeds`, every action, and a summary."""
+def _room_examples(job: tuple) -> list[dict[str, np.ndarray]]:
+    """One training room's examples, from its own generator (a job of core.parallel.ordered_map)."""
     from core.scene.procedural import generate_room
 
-    rng = np.random.default_rng(rng_seed)
-    parts: list[dict[str, np.ndarray]] = []
-    for r, seed in enumerate(seeds):
-        ps = PlacementScene.build(generate_room(seed))
-        for action in ACTIONS:
-            for pose in sample_poses(action, poses_per_action, rng):
-                ex = refiner_examples(ps, PosedBody.of(pose), rng, cfg)
-                if ex:
-                    parts.append(ex)
-        if progress:
-            progress({"rooms": r + 1, "of": len(seeds)})
+    seed, poses_per_action, rng_seed, cfg = job
+    rng = np.random.default_rng([rng_seed, seed])
+    ps = PlacementScene.build(generate_room(seed))
+    parts = []
+    for action in ACTIONS:
+        for pose in sample_poses(action, poses_per_action, rng):
+            ex = refiner_examples(ps, PosedBody.of(pose), rng, cfg)
+            if ex:
+                parts.append(ex)
+    return parts
+
+
+def refiner_dataset(seeds: list[int], poses_per_action: int, rng_seed: int, cfg: RefinerConfig,
+                    progress: Callable[[dict], None] | None = None) -> tuple[dict[str, np.ndarray], dict]:
+    """Examples from the procedural training rooms `seeds` (every core at once), every action, and a summary."""
+    from core.parallel import ordered_map
+
+    per_room = ordered_map(_room_examples, [(seed, poses_per_action, rng_seed, cfg) for seed in seeds])
+    if progress:
+        progress({"rooms": len(seeds), "of": len(seeds)})
+    parts = [ex for room in per_room for ex in room]
     arrays = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]} if parts else {}
     per_action = {a: int((arrays["action"] == i).sum()) if arrays else 0 for i, a in enumerate(cfg.actions)}
     return arrays, {"rooms": len(seeds), "room_seeds": seeds, "poses_per_action": poses_per_action,
@@ -140,7 +149,7 @@ class Recipe:
     train: TrainConfig
 
 
-FULL = Recipe(rooms=60, poses_per_action=2, train=TrainConfig(epochs=60, batch_size=256, lr=1e-3, log_every=100))
+FULL = Recipe(rooms=30, poses_per_action=2, train=TrainConfig(epochs=60, batch_size=256, lr=1e-3, log_every=100))
 QUICK = Recipe(rooms=1, poses_per_action=1, train=TrainConfig(epochs=40, batch_size=32, lr=2e-3, log_every=0))
 
 

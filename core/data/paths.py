@@ -49,6 +49,7 @@ from scipy.interpolate import splev, splprep
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
+from core.parallel import ordered_map
 from core.scene.grid import FloorGrid, HumanCylinder
 
 # The 8 neighbour steps (di, dj).
@@ -930,6 +931,15 @@ def room_paths(scene, pairs: int, routes_per_pair: int, rng: np.random.Generator
     return grid, mask, out
 
 
+def _paths_of_room(job: tuple) -> tuple:
+    """room_paths of one procedural room, drawn from its own generator (a job of core.parallel.ordered_map)."""
+    from core.scene.procedural import generate_room
+
+    seed, (rng_seed, pairs, routes_per_pair, cell, body, config, min_dist, anchor_share) = job
+    rng = np.random.default_rng([rng_seed, seed])
+    return room_paths(generate_room(seed), pairs, routes_per_pair, rng, cell, body, config, min_dist, anchor_share)
+
+
 def make_path_dataset(seeds, pairs_per_room: int = 3, routes_per_pair: int = 5, rng_seed: int = 0, *,
                       cell: float = 0.1, body: HumanCylinder = HumanCylinder(),
                       config: RouteConfig = RouteConfig(), min_dist: float = 2.0,
@@ -937,7 +947,7 @@ def make_path_dataset(seeds, pairs_per_room: int = 3, routes_per_pair: int = 5, 
     """Human-like routes in the procedural rooms `seeds`: (arrays, summary). Pure; writes nothing.
 
     Each room draws from its own generator, seeded by (rng_seed, room seed), so a room's paths do
-    not depend on which other rooms are in the list. Ragged data are flattened with offsets
+    not depend on which other rooms are in the list, and rooms are made on every core at once. Ragged data are flattened with offsets
     (item r spans [offsets[r], offsets[r + 1])). Arrays:
 
       room_seed (S,) int64, grid_origin (S, 2) f64, grid_cell (S,) f64, grid_shape (S, 2) int32,
@@ -948,8 +958,6 @@ def make_path_dataset(seeds, pairs_per_room: int = 3, routes_per_pair: int = 5, 
       into cells (sum M, 2) int32, route_length / route_shortest / route_clearance /
       route_turning (R,) f32.
     """
-    from core.scene.procedural import generate_room
-
     seeds = [int(s) for s in seeds]
     if pairs_per_room < 1 or routes_per_pair < 1:
         raise ValueError("pairs_per_room and routes_per_pair must be at least 1")
@@ -959,10 +967,9 @@ def make_path_dataset(seeds, pairs_per_room: int = 3, routes_per_pair: int = 5, 
     route_pair: list[int] = []
     smoothing: dict[str, int] = {}
     short_pairs = 0
-    for r_idx, seed in enumerate(seeds):
-        rng = np.random.default_rng([int(rng_seed), seed])
-        grid, mask, found = room_paths(generate_room(seed), pairs_per_room, routes_per_pair, rng, cell, body,
-                                       config, min_dist, anchor_share)
+    settings = (int(rng_seed), pairs_per_room, routes_per_pair, cell, body, config, min_dist, anchor_share)
+    per_room = ordered_map(_paths_of_room, [(seed, settings) for seed in seeds])
+    for r_idx, (seed, (grid, mask, found)) in enumerate(zip(seeds, per_room)):
         rooms["room_seed"].append(seed)
         rooms["grid_origin"].append(grid.origin)
         rooms["grid_cell"].append(grid.cell)

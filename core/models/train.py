@@ -14,6 +14,7 @@ says how to rebuild it.
 from __future__ import annotations
 
 import dataclasses
+import fcntl
 import hashlib
 import io
 import json
@@ -296,14 +297,17 @@ def update_manifest(checkpoint: str | Path, entry: Mapping) -> Path:
     manifest = checkpoint.parent / MANIFEST
     data = {"about": "Trained checkpoints shipped with scenemotion: what each was trained on and the "
                      "command that rebuilds it.", "models": {}}
-    if manifest.is_file():
-        try:
-            data = json.loads(manifest.read_text())
-        except json.JSONDecodeError:
-            pass  # a broken manifest is rebuilt from this entry on
-    data.setdefault("models", {})[checkpoint.name] = {
-        "file": checkpoint.name, "sha256": sha256(checkpoint), "bytes": checkpoint.stat().st_size, **entry}
-    write_atomically({manifest: (json.dumps(data, indent=2, default=float) + "\n").encode()})
+    # `train all` trains in parallel processes: the read-modify-write of the shared manifest is exclusive.
+    with open(checkpoint.parent / f".{MANIFEST}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if manifest.is_file():
+            try:
+                data = json.loads(manifest.read_text())
+            except json.JSONDecodeError:
+                pass  # a broken manifest is rebuilt from this entry on
+        data.setdefault("models", {})[checkpoint.name] = {
+            "file": checkpoint.name, "sha256": sha256(checkpoint), "bytes": checkpoint.stat().st_size, **entry}
+        write_atomically({manifest: (json.dumps(data, indent=2, default=float) + "\n").encode()})
     return manifest
 
 

@@ -500,7 +500,7 @@ class Recipe:
 
 
 FULL = Recipe(rooms=400, val_rooms=10,
-              train=TrainConfig(epochs=100, batch_size=64, lr=2e-3, weight_decay=1e-4, log_every=100))
+              train=TrainConfig(epochs=60, batch_size=64, lr=2e-3, weight_decay=1e-4, log_every=100))
 QUICK = Recipe(rooms=3, val_rooms=1, train=TrainConfig(epochs=8, batch_size=8, lr=2e-3, log_every=0))
 
 

@@ -181,3 +181,10 @@ def test_train_mapper_quick_and_eval_table_2_json(capsys, tmp_path):
     assert code == 0, err
     table = json.loads(out)
     assert table["rows"]["Standard"][0] == 0 and "Neural Mapper" in table["rows"]
+
+
+def test_train_all_lanes_cover_every_model_once():
+    from app.cli import TRAIN_LANES, TRAINERS
+
+    names = [n for lane in TRAIN_LANES for n in lane]
+    assert sorted(names) == sorted(TRAINERS) and len(names) == len(set(names))
