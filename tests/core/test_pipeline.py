@@ -119,3 +119,15 @@ def test_anchors_a_blocked_band_cuts_apart_are_one_sentence(run):
                      edits=(AnchorEdit(0, tuple(left), 0.0), AnchorEdit(1, tuple(right), 0.0)))
     with pytest.raises(UserError, match="block"):
         pipe.run(req)
+
+
+def test_an_optimised_sequence_stays_out_of_the_scene_and_on_its_supports(run):
+    """Issue 7's per-frame scene fit, at the level measured (README): every frame of an optimised lie ->
+    sit -> stand sequence keeps 95 % of the body out of the scene and neither sinks nor floats by 5 cm."""
+    from core.metrics.scene_fit import scene_fit
+
+    pipe = run[0]
+    result = pipe.run(Request.of("lie,sit,stand", seed=1, optimise_anchors=True, optimise_motion=True))
+    fit = scene_fit(result.motion, pipe.placement.sdf, step=2)
+    assert fit.worst_non_collision >= 0.95, fit.worst_non_collision
+    assert fit.max_sink <= 0.05 and fit.max_float <= 0.05, (fit.max_sink, fit.max_float)
