@@ -94,8 +94,8 @@ def _studio_scene(ctx):
     from core.scene.grid import FloorGrid
 
     scene = resolve_scene(DEFAULT_SCENE)
-    state = SimpleNamespace(scene=scene, cut_height=1.2, cut_walls=True, plain_scene=False, show_anchors=True, show_ghosts=True,
-                            show_paths=True, show_body=True, show_heatmap=True, heatmap_action="sit",
+    state = SimpleNamespace(scene=scene, cut_height=1.2, cut_walls=True, plain_scene=False, show_anchors=True,
+                            show_ghosts=True, show_paths=True, show_body=True, show_heatmap=True, heatmap_action="sit",
                             heatmap=SimpleNamespace(action="sit"), hidden=set())
     vp = Viewport(ctx, state)
     spots, paths = _layout(scene)

@@ -947,8 +947,8 @@ def make_path_dataset(seeds, pairs_per_room: int = 3, routes_per_pair: int = 5, 
     """Human-like routes in the procedural rooms `seeds`: (arrays, summary). Pure; writes nothing.
 
     Each room draws from its own generator, seeded by (rng_seed, room seed), so a room's paths do
-    not depend on which other rooms are in the list, and rooms are made on every core at once. Ragged data are flattened with offsets
-    (item r spans [offsets[r], offsets[r + 1])). Arrays:
+    not depend on which other rooms are in the list, and rooms are made on every core at once. Ragged
+    data are flattened with offsets (item r spans [offsets[r], offsets[r + 1])). Arrays:
 
       room_seed (S,) int64, grid_origin (S, 2) f64, grid_cell (S,) f64, grid_shape (S, 2) int32,
       walkable (sum rows*cols,) bool + walkable_offsets (S+1,): each room's row-major walkable mask;
