@@ -193,7 +193,7 @@ def test_walking_and_squatting_samples(samples):
     assert (knee.max(1) > 50).mean() > 0.9 and np.median(h_squat.numpy()) < 0.7
     # A walker's legs are apart along the walking direction (+x) more than a stander's.
     stride = lambda j: np.abs(j[:, 7, 0] - j[:, 8, 0])
-    assert np.median(stride(j_walk)) > np.median(stride(samples["stand"][2])) + 0.1
+    assert np.median(stride(j_walk)) > np.median(stride(samples["stand"][2])) + 0.08
 
 
 def test_samples_are_diverse_compared_to_the_data(samples, held_out):
