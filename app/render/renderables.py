@@ -76,7 +76,7 @@ class MeshRenderable:
         if cut is not None and np.shape(cut) != (self._count,):
             raise ValueError(f"cut must be ({self._count},) bool, got shape {np.shape(cut)}.")
         defines = {key: 1 for key, on in (("FLAT", flat), ("CUT", cut is not None)) if on}
-        self.prog = self._program(ctx, defines)
+        self.prog = load_program(ctx, "mesh", defines)
         self.translucent = bool((rgba[:, 3] < 1.0).any())
         self.vbo_pos = ctx.buffer(vertices.tobytes())
         self.vbo_color = ctx.buffer(rgba.tobytes())
@@ -89,15 +89,8 @@ class MeshRenderable:
         if cut is not None:
             self.vbo_cut = ctx.buffer(_f32(np.asarray(cut, bool)).tobytes())
             content.append((self.vbo_cut, "1f", "in_cut"))
-        self.vao = ctx.vertex_array(self.prog, content + self._more_attributes(ctx), index_buffer=self.ibo,
-                                    index_element_size=4)
+        self.vao = ctx.vertex_array(self.prog, content, index_buffer=self.ibo, index_element_size=4)
         self.center = vertices.mean(axis=0) if self._count else np.zeros(3, np.float32)
-
-    def _program(self, ctx: moderngl.Context, defines: dict) -> moderngl.Program:
-        return load_program(ctx, "mesh", defines)
-
-    def _more_attributes(self, ctx: moderngl.Context) -> list:
-        return []  # a subclass's extra per-vertex buffers, as vertex_array content
 
     @property
     def draw_order(self) -> int:
