@@ -254,13 +254,13 @@ class Files:
         imgui.new_line()
         chosen = picked or (Path(self.scenes.path) if Path(self.scenes.path).is_file() else None)
         imgui.begin_disabled(chosen is None)
-        if imgui.button("Open") or picked is not None:
-            self.open_scene(chosen, self.scene_up, self.scene_units)
-            imgui.end_disabled()
-            return True
+        clicked = imgui.button("Open")
         imgui.end_disabled()
         _tip("load the mesh and run the pipeline's actions in it (the current scene's edits and history go)")
         imgui.same_line()
+        if clicked or picked is not None:
+            self.open_scene(chosen, self.scene_up, self.scene_units)
+            return True
         return False
 
     def _export_fields(self) -> None:

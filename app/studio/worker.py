@@ -18,10 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from core.anchors.placement import placed_vertices
 from core.errors import UserError
 from core.data.static_poses import canonical_pose
-from core.export.skin import SkinBinding, anny_skin_binding, placed_skin, skinning_matrices
+from core.export.skin import SkinBinding, anny_skin_binding, linear_blend_skinning, placed_skin, skinning_matrices
 from core.pipeline import Cancelled, Pipeline, Progress, Request, Result
 from core.scene.grid import FloorGrid
 from core.scene.scene import Scene
@@ -49,7 +48,7 @@ class RunDelivery:
 
     request: Request
     result: Result
-    anchor_vertices: list[np.ndarray]  # per chosen anchor, (V, 3) display mesh, world (for picking)
+    anchor_vertices: list[np.ndarray]  # per chosen anchor, (V, 3) its skinned display mesh, world (picking)
     anchor_skins: list[MatrixStack]  # per chosen anchor, posed and placed, for `binding`
     ghosts: list[Ghost]  # the other alternatives and runner-up candidates
     skin: np.ndarray  # (T, 22, 4, 4) float32 skinning matrices of every motion frame
@@ -203,11 +202,12 @@ class Worker:
         result = self.pipeline.run(request, self._cancel)
         if self._cancel.is_set():
             return None
-        chosen = result.chosen_anchors
-        anchors = [placed_vertices(a.body, a.choice.xy, a.choice.yaw, a.choice.z) for a in chosen]
         self.progress = Progress("skinning", 0, 1, f"{len(result.motion)} frames")
         skin, binding = _skin_frames(result)
-        anchor_skins = [_placed_skin(binding, a.body, a.choice.xy, a.choice.yaw, a.choice.z) for a in chosen]
+        anchor_skins = [_placed_skin(binding, a.body, a.choice.xy, a.choice.yaw, a.choice.z)
+                        for a in result.chosen_anchors]
+        # Picking tests the body as drawn: the skinned mesh, not a second posing of it in Anny.
+        anchors = [linear_blend_skinning(binding, s.astype(np.float64)) for s in anchor_skins]
         ghost_binding = anny_skin_binding(topology=GHOST_TOPOLOGY)
         return RunDelivery(request, result, anchors, anchor_skins, _ghosts(request, result, ghost_binding), skin,
                            binding, ghost_binding)

@@ -41,11 +41,12 @@ def test_a_delivery_is_matrices_for_every_body(worker):
     assert d.ghosts and all(g.skin.shape == (22, 4, 4) for g in d.ghosts)
     assert d.skin.shape == (len(d.result.motion), 22, 4, 4)
     assert len(d.ghost_binding.vertices) < len(d.binding.vertices) // 5  # ghosts use the coarse mesh
-    from core.export.skin import linear_blend_skinning
+    from core.anchors.placement import placed_vertices
 
     # The skinned anchor lands where the placement put its exact body (mm, not a different spot).
-    skinned = linear_blend_skinning(d.binding, d.anchor_skins[0].astype(np.float64))
-    assert np.abs(skinned.mean(0) - d.anchor_vertices[0].mean(0)).max() < 0.02
+    c = d.result.chosen_anchors[0]
+    exact = placed_vertices(c.body, c.choice.xy, c.choice.yaw, c.choice.z)
+    assert np.abs(d.anchor_vertices[0].mean(0) - exact.mean(0)).max() < 0.02
     assert GHOST_TOPOLOGY == "scoring"
 
 
