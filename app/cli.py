@@ -66,6 +66,9 @@ def _parser() -> argparse.ArgumentParser:
     y.add_argument("--samples", type=int, default=1, help="K motions, each with its own anchors, paths and movement")
     y.add_argument("--avoid", default=None, help="paths avoid this: an .npy floor-grid mask or 'x0,y0,x1,y1;...'")
     y.add_argument("--optimise", action="store_true", help="post-optimise anchors and motions")
+    y.add_argument("--body-shape", default="", metavar="SHAPE",
+                   help="Anny body controls in [0, 1], e.g. 'height=0.8,weight=0.3' (gender, age, muscle, weight, "
+                        "height, proportions; 0.5 each by default)")
     y.add_argument("--up", default=None, help="override the mesh's up axis (x, y, z, -y, ...)")
     y.add_argument("--units", default=None, choices=("m", "cm", "mm"), help="override the mesh's units")
     y.add_argument("--out", required=True, help="output folder")
@@ -115,10 +118,12 @@ def _load(spec: str | None, up: str | None = None, units: str | None = None):
 
 def cmd_synth(args: argparse.Namespace) -> None:
     from app.synth import synth
+    from core.body.model import Phenotype
     from core.scene.builtin import BUILTINS
 
     if args.samples < 1:
         raise UserError("--samples must be at least 1.")
+    body = Phenotype.parse(args.body_shape)
     scene = _load(args.scene, args.up, args.units)
     if args.scene and args.scene not in BUILTINS:
         print(scene.normalisation.describe(), file=sys.stderr)
@@ -128,7 +133,7 @@ def cmd_synth(args: argparse.Namespace) -> None:
             filled = int(20 * p.done / max(p.total, 1))
             line = f"\r{p.stage:<8}[{'#' * filled}{'.' * (20 - filled)}] {p.note:<30}"
             print(line, end="", file=sys.stderr, flush=True)
-    result = synth(scene, args.actions, args.out, args.seed, args.samples, args.avoid, args.optimise, bar)
+    result = synth(scene, args.actions, args.out, args.seed, args.samples, args.avoid, args.optimise, bar, body)
     if bar:
         print(file=sys.stderr)
     for f in result.files:

@@ -3,7 +3,8 @@
 Sample k takes alternative k at every stage (its own anchors, paths and body movement). Everything
 is computed before anything is written, so a user error (an unknown action, nowhere to sit, an
 unreachable pair of anchors) leaves the folder as it was; each sample's files are then written
-atomically, and `provenance.json` last.
+atomically, and `provenance.json` last. The provenance also says how each motion sits in the scene
+(every frame scored: worst non-collision, deepest sink, highest float), so its quality is on record.
 """
 
 from __future__ import annotations
@@ -17,9 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+from core.body.model import Phenotype
 from core.errors import UserError
 from core.export.writer import FORMATS, export_motion
 from core.fileio import write_atomically
+from core.metrics.scene_fit import SceneFit, scene_fit
 from core.pipeline import Pipeline, Progress, Request, StageSettings
 from core.planning.constraints import Constraint
 from core.scene.scene import Scene
@@ -66,7 +69,8 @@ def _sample_request(base: Request, k: int, n_actions: int) -> Request:
 
 
 def synth(scene: Scene, actions: str, out_dir: str | Path, seed: int = 0, samples: int = 1, avoid: str | None = None,
-          optimise: bool = False, progress: Callable[[Progress], None] | None = None) -> SynthResult:
+          optimise: bool = False, progress: Callable[[Progress], None] | None = None,
+          body: Phenotype = Phenotype()) -> SynthResult:
     from app.render.motion_pictures import save_motion_picture
 
     out_dir = Path(out_dir)
@@ -75,8 +79,9 @@ def synth(scene: Scene, actions: str, out_dir: str | Path, seed: int = 0, sample
     pipeline = Pipeline(scene, progress=progress)
     constraints = (avoid_constraint(avoid, pipeline),) if avoid else ()
     base = Request.of(actions, seed=seed, samples=samples, constraints=constraints, optimise_anchors=optimise,
-                      optimise_motion=optimise)
+                      optimise_motion=optimise, body=body)
     results = [pipeline.run(_sample_request(base, k, len(base.actions))) for k in range(samples)]
+    fits = [scene_fit(r.motion, pipeline.placement.sdf, step=1) for r in results]
     files: list[Path] = []
     for k, r in enumerate(results):
         stem = f"motion_{k:02d}"
@@ -87,17 +92,24 @@ def synth(scene: Scene, actions: str, out_dir: str | Path, seed: int = 0, sample
             files.append(path)
     provenance = {
         "scene": scene.source or scene.name, "actions": list(base.actions), "seed": seed, "samples": samples,
-        "avoid": avoid, "optimise": optimise, "models": _models(), "version": _version(),
+        "avoid": avoid, "optimise": optimise, "body": body.as_meta(), "models": _models(), "version": _version(),
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "motions": [{"stem": f"motion_{k:02d}", "frames": len(r.motion), "seconds": r.seconds,
                      "anchors": [{"action": a.choice.action, "xy": [float(v) for v in a.choice.xy],
                                   "yaw": a.choice.yaw, "score": a.choice.score} for a in r.chosen_anchors],
-                     "path_lengths_m": [p.length for p in r.chosen_paths]} for k, r in enumerate(results)],
+                     "path_lengths_m": [p.length for p in r.chosen_paths], "scene_fit": _fit_record(fit)}
+                    for k, (r, fit) in enumerate(zip(results, fits))],
         "command": " ".join(["scenemotion", *sys.argv[1:]]) if sys.argv and "scenemotion" in sys.argv[0] else None,
     }
     write_atomically({out_dir / "provenance.json": json.dumps(provenance, indent=1).encode()})
     files.append(out_dir / "provenance.json")
     return SynthResult(out_dir, files, results[0].seconds)
+
+
+def _fit_record(fit: SceneFit) -> dict:
+    return {"frames_scored": len(fit.non_collision), "worst_non_collision": round(fit.worst_non_collision, 4),
+            "mean_non_collision": round(float(fit.non_collision.mean()), 4),
+            "max_sink_m": round(fit.max_sink, 4), "max_float_m": round(fit.max_float, 4)}
 
 
 def _models() -> dict:

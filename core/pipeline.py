@@ -25,6 +25,7 @@ import torch
 from core.anchors.optimise import OptimiseConfig
 from core.anchors.placement import PlacementScene, score_at, settle_height
 from core.anchors.stage import PlacedAnchor, parse_actions, place_anchors
+from core.body.model import Phenotype
 from core.body.rotations import matrix_to_axis_angle, rotation_z
 from core.data.motion import FPS, Motion
 from core.errors import UserError
@@ -76,6 +77,7 @@ class Request:
     optimise_anchors: bool = False
     refine_paths: bool = True  # stage 3's PathRefiner (False: the planned path is the trajectory)
     optimise_motion: bool = False
+    body: Phenotype = Phenotype()  # the Anny body shape every stage poses
 
     @classmethod
     def of(cls, actions: str | tuple[str, ...], seed: int = 0, samples: int = 1, **kw) -> "Request":
@@ -263,7 +265,7 @@ class Pipeline:
 
         check = (lambda: cancel is not None and cancel.is_set())
         a_key = ("anchors", request.actions, request.anchors.seed, request.anchors.samples, request.refine_anchors,
-                 request.optimise_anchors)
+                 request.optimise_anchors, request.body)
         alternatives = stage("anchors", a_key, lambda: self._anchors(request, check))
         chosen, valid = self._chosen_anchors(request, alternatives)
         spots = [standing_spot(self.floor, self.planning.grid, a) for a in chosen]
@@ -295,7 +297,8 @@ class Pipeline:
             self._report("anchors", k, s.samples, f"alternative {k + 1} of {s.samples}")
             sets.append(place_anchors(self.placement, list(request.actions), self.models.pose, s.seed + k,
                                       refiner=self.models.refiner if request.refine_anchors else None,
-                                      optimise=OptimiseConfig() if request.optimise_anchors else None))
+                                      optimise=OptimiseConfig() if request.optimise_anchors else None,
+                                      phenotype=request.body))
         self._report("anchors", s.samples, s.samples)
         return [list(per_anchor) for per_anchor in zip(*sets)]
 
@@ -345,9 +348,10 @@ class Pipeline:
             self._guard(check)
             self._report("motion", i, len(paths), f"segment {i + 1} of {len(paths)}")
             motions = complete(self.motion_scene, poses[i], poses[i + 1], path.points, self.models.motion,
-                               samples=s.samples, seed=s.seed + i, refine=request.refine_paths)
+                               samples=s.samples, seed=s.seed + i, refine=request.refine_paths, phenotype=request.body)
             if request.optimise_motion:
-                motions = [postoptimise(m, self.placement.sdf, poses[i], poses[i + 1]) for m in motions]
+                motions = [postoptimise(m, self.placement.sdf, poses[i], poses[i + 1], path=path.points)
+                           for m in motions]
             out.append(motions)
         self._report("motion", len(paths), len(paths))
         return out
@@ -359,6 +363,8 @@ class Pipeline:
             n = int(HOLD_SECONDS * FPS)
             m = Motion(np.repeat(p.trans[None], n, 0), np.repeat(p.rotations[None], n, 0), FPS)
             m.actions = np.array([p.action] * n)
+            m.meta = {"generator": "core.pipeline", "actions": list(request.actions), "segments": 0,
+                      "body": request.body.as_meta()}
             return m
         parts = [alts[request.motion.chosen(i)] for i, alts in enumerate(segments)]
         trans = np.concatenate([parts[0].trans] + [p.trans[1:] for p in parts[1:]])
@@ -366,6 +372,7 @@ class Pipeline:
         m = Motion(trans, rot, FPS)
         if all(p.actions is not None for p in parts):
             m.actions = np.concatenate([parts[0].actions] + [p.actions[1:] for p in parts[1:]])
-        m.meta = {"generator": "core.pipeline", "actions": list(request.actions), "segments": len(parts)}
+        m.meta = {"generator": "core.pipeline", "actions": list(request.actions), "segments": len(parts),
+                  "body": request.body.as_meta()}
         return m
 

@@ -86,12 +86,12 @@ def _frame_indices(motion: Motion, frames: Sequence[int] | np.ndarray | slice | 
 
 
 def _posed_chunks(motion: Motion, frames: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """(frames, vertices (k, V, 3) float32, faces) chunks of the Anny display mesh."""
+    """(frames, vertices (k, V, 3) float32, faces) chunks of the display mesh of the motion's body."""
     body = anny_body()
     for start in range(0, len(frames), CHUNK):
         sel = frames[start:start + CHUNK]
         with torch.no_grad():
-            out = body.forward(motion.pose(sel), topology="display")
+            out = body.forward(motion.pose(sel), motion.phenotype, topology="display")
         yield sel, out.vertices.numpy().astype(np.float32, copy=False), out.faces.numpy()
 
 
@@ -99,7 +99,8 @@ def _joints(motion: Motion) -> np.ndarray:
     """(T, 22, 3) world joints of every frame (forward kinematics only: cheap for long motions)."""
     with torch.no_grad():
         pose = motion.pose()
-        joints, _ = anny_body().skeleton().forward_kinematics(pose.trans.float(), pose.rotations.float())
+        joints, _ = anny_body().skeleton(motion.phenotype).forward_kinematics(pose.trans.float(),
+                                                                              pose.rotations.float())
     return joints.numpy()
 
 

@@ -74,9 +74,10 @@ def _skin_frames(result: Result) -> tuple[np.ndarray, SkinBinding]:
     """Every frame's skinning matrices: forward kinematics only, milliseconds for a whole motion."""
     from core.body.anny_body import anny_body
 
-    binding, motion = anny_skin_binding(), result.motion
-    pose = motion.pose()
-    skin = skinning_matrices(binding, pose.trans.numpy(), pose.rotations.numpy(), anny_body().skeleton())
+    motion = result.motion
+    binding, pose = anny_skin_binding(motion.phenotype), motion.pose()
+    skeleton = anny_body().skeleton(motion.phenotype)
+    skin = skinning_matrices(binding, pose.trans.numpy(), pose.rotations.numpy(), skeleton)
     return skin.astype(np.float32), binding
 
 
@@ -85,7 +86,8 @@ def _placed_skin(binding: SkinBinding, body, xy, yaw: float, z: float) -> Matrix
     from core.body.anny_body import anny_body
 
     pose = canonical_pose(body.pose)
-    skin = skinning_matrices(binding, pose.trans.numpy(), pose.rotations.numpy(), anny_body().skeleton())[0]
+    skeleton = anny_body().skeleton(body.phenotype)
+    skin = skinning_matrices(binding, pose.trans.numpy(), pose.rotations.numpy(), skeleton)[0]
     return placed_skin(skin, xy, yaw, z).astype(np.float32)
 
 
@@ -208,7 +210,7 @@ class Worker:
                         for a in result.chosen_anchors]
         # Picking tests the body as drawn: the skinned mesh, not a second posing of it in Anny.
         anchors = [linear_blend_skinning(binding, s.astype(np.float64)) for s in anchor_skins]
-        ghost_binding = anny_skin_binding(topology=GHOST_TOPOLOGY)
+        ghost_binding = anny_skin_binding(request.body, topology=GHOST_TOPOLOGY)
         return RunDelivery(request, result, anchors, anchor_skins, _ghosts(request, result, ghost_binding), skin,
                            binding, ghost_binding)
 

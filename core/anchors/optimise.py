@@ -128,7 +128,7 @@ def optimise_with_pose(ps: PlacementScene, body: PosedBody, xy: np.ndarray, yaw:
 
     def posed(res: torch.Tensor):
         rot = axis_angle_to_matrix(res)[None] @ base.rotations
-        return rot, anny_body().forward(replace(base, rotations=rot), topology="scoring").vertices[0]
+        return rot, anny_body().forward(replace(base, rotations=rot), body.phenotype, topology="scoring").vertices[0]
 
     with torch.no_grad():
         before = _fit_terms(ps, torch.from_numpy(body.vertices[idx].astype(np.float32))[None], mask, *start, config)
@@ -147,5 +147,5 @@ def optimise_with_pose(ps: PlacementScene, body: PosedBody, xy: np.ndarray, yaw:
     if after.item() > before.item():
         return Optimised(*(s.numpy() for s in start), before.numpy(), before.numpy(), body)
     new = PosedBody.of(StaticPose(body.action, rot[0].numpy().astype(np.float64), body.pose.support_height,
-                                  pelvis_height=body.pose.pelvis_height))
+                                  pelvis_height=body.pose.pelvis_height), body.phenotype)
     return Optimised(*(p.detach().numpy() for p in params), before.numpy(), after.numpy(), new)

@@ -20,9 +20,9 @@ import torch
 
 from core.anchors.local_scene import ScenePoints
 from core.body.anny_body import anny_body
-from core.body.model import Pose
+from core.body.model import Phenotype, Pose
 from core.data.actions import ACTION_TABLE
-from core.data.static_poses import StaticPose, canonical_pose
+from core.data.static_poses import StaticPose, canonical_pose, pelvis_above_support
 from core.scene import labels as L
 from core.scene.grid import FloorGrid, HeightMap, HumanCylinder, height_map, walkable
 from core.scene.queries import SceneQueries
@@ -99,6 +99,7 @@ class PosedBody:
     support_height: float
     underside: np.ndarray  # a lying body's lower half: all of it must be over the bed, none hanging off
     pose: StaticPose  # what was scored, to pose the display mesh the same way
+    phenotype: Phenotype = Phenotype()  # the body shape posed
 
     @cached_property
     def spread(self) -> np.ndarray:
@@ -119,37 +120,46 @@ class PosedBody:
                 np.sort(_farthest_order(self.vertices, self.feet, n)) if len(self.feet) else self.feet)
 
     @classmethod
-    def from_samples(cls, action: str, rotations: np.ndarray, pelvis_heights: np.ndarray) -> list["PosedBody"]:
+    def from_samples(cls, action: str, rotations: np.ndarray, pelvis_heights: np.ndarray,
+                     phenotype: Phenotype = Phenotype()) -> list["PosedBody"]:
         """PoseCVAE samples (B, 22, 3, 3) canonical rotations and (B,) pelvis heights above the support
-        as scoreable bodies, posed in one batch.
+        as scoreable bodies of `phenotype`, posed in one batch.
 
-        The model does not say which seat height a sitting sample was made for: its feet tell, hanging
-        that far below the buttocks. Lying poses get a nominal mattress; the height search re-seats them.
+        The model learnt the default body, whose pelvis heights it samples; another body's are measured
+        on its own mesh as the training poses' were (core.data.static_poses.settle). The model does not
+        say which seat height a sitting sample was made for: its feet tell, hanging that far below the
+        buttocks. Lying poses get a nominal mattress; the height search re-seats them.
         """
         rot = torch.as_tensor(np.asarray(rotations), dtype=torch.float32)
+        heights = np.asarray(pelvis_heights, np.float32)
+        measured = phenotype != Phenotype()
         trans = torch.zeros(len(rot), 3)
-        trans[:, 2] = torch.as_tensor(np.asarray(pelvis_heights, np.float32))
+        trans[:, 2] = 0.0 if measured else torch.from_numpy(heights)
         with torch.no_grad():
-            verts = anny_body().forward(Pose(trans, rot), topology="scoring").vertices.numpy()
+            verts = anny_body().forward(Pose(trans, rot), phenotype, topology="scoring").vertices.numpy()
+        if measured:
+            heights = np.array([pelvis_above_support(action, v) for v in verts], np.float32)
+            verts[..., 2] += heights[:, None]
         out = []
-        for r, h, v in zip(np.asarray(rotations, np.float64), np.asarray(pelvis_heights, float), verts):
+        for r, h, v in zip(np.asarray(rotations, np.float64), heights, verts):
             support = {"sit": float(-v[:, 2].min()), "lie": NOMINAL_BED}.get(action, 0.0)
             pose = StaticPose(action, r, support, pelvis_height=float(h))
-            out.append(cls._resting(pose, v + np.array([0.0, 0.0, support], np.float32)))
+            out.append(cls._resting(pose, v + np.array([0.0, 0.0, support], np.float32), phenotype))
         return out
 
     @classmethod
-    def from_sample(cls, action: str, rotations: np.ndarray, pelvis_height: float) -> "PosedBody":
-        return cls.from_samples(action, np.asarray(rotations)[None], np.array([pelvis_height]))[0]
+    def from_sample(cls, action: str, rotations: np.ndarray, pelvis_height: float,
+                    phenotype: Phenotype = Phenotype()) -> "PosedBody":
+        return cls.from_samples(action, np.asarray(rotations)[None], np.array([pelvis_height]), phenotype)[0]
 
     @classmethod
-    def of(cls, pose: StaticPose) -> "PosedBody":
+    def of(cls, pose: StaticPose, phenotype: Phenotype = Phenotype()) -> "PosedBody":
         with torch.no_grad():
-            v = anny_body().forward(canonical_pose(pose), topology="scoring").vertices[0].numpy()
-        return cls._resting(pose, v)
+            v = anny_body().forward(canonical_pose(pose), phenotype, topology="scoring").vertices[0].numpy()
+        return cls._resting(pose, v, phenotype)
 
     @classmethod
-    def _resting(cls, pose: StaticPose, v: np.ndarray) -> "PosedBody":
+    def _resting(cls, pose: StaticPose, v: np.ndarray, phenotype: Phenotype = Phenotype()) -> "PosedBody":
         """The contact sets of canonical vertices v of `pose`, resting on its support."""
         h, band = pose.support_height, CONTACT_BAND.get(pose.action, DEFAULT_BAND)
         near = np.abs(v[:, 2] - h) < band
@@ -158,7 +168,7 @@ class PosedBody:
         support = np.flatnonzero(near)
         feet = np.flatnonzero(v[:, 2] < DEFAULT_BAND) if h > DEFAULT_BAND else np.zeros(0, int)
         under = np.flatnonzero(v[:, 2] < h + UNDERSIDE) if pose.action == "lie" else np.zeros(0, int)
-        return cls(pose.action, v, support, feet, h, under, pose)
+        return cls(pose.action, v, support, feet, h, under, pose, phenotype)
 
 
 def nan_best(values: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -395,24 +405,33 @@ def _score(body: PosedBody, cand, sets, w: ScoringWeights):
 def settle_height(ps: PlacementScene, body: PosedBody, xy, yaw: float, z: float) -> float:
     """The resting offset `z`, raised until no vertex of the body's whole scoring mesh is deeper than
     SINK_LIMIT in the scene (the scoring passes test a subset of the vertices; between them a thigh can
-    sink a few centimetres more into a cushion). At most MAX_SETTLE_LIFT higher."""
+    sink a few centimetres more into a cushion). At most MAX_SETTLE_LIFT higher, and not at all where
+    rising brings nothing out (a foot inside the furniture beside it, not under it: lifting would only
+    make the body float)."""
     v = torch.from_numpy(np.asarray(body.vertices, np.float32))
     xy_t, yaw_t = torch.tensor(np.asarray(xy, np.float32)[None]), torch.tensor([yaw], dtype=torch.float32)
-    lift = 0.0
     with torch.no_grad():
         world = _world(v, xy_t, yaw_t, torch.tensor([z], dtype=torch.float32))[0]
+
+        def deepest(lift: float) -> float:
+            return float(ps.sdf(world + torch.tensor([0.0, 0.0, lift])).min())
+
+        lift, depth = 0.0, deepest(0.0)
         for _ in range(3):  # a sloped surface gives back less than the lift: repeat
-            deepest = float(ps.sdf(world + torch.tensor([0.0, 0.0, lift])).min())
-            if deepest >= -SINK_LIMIT or lift >= MAX_SETTLE_LIFT:
+            if depth >= -SINK_LIMIT or lift >= MAX_SETTLE_LIFT:
                 break
-            lift = min(lift + (-SINK_LIMIT - deepest), MAX_SETTLE_LIFT)
+            higher = min(lift + (-SINK_LIMIT - depth), MAX_SETTLE_LIFT)
+            deeper = deepest(higher)
+            if deeper < depth + 0.25 * (higher - lift):  # a quarter of the lift at least must come back
+                break
+            lift, depth = higher, deeper
     return float(z + lift)
 
 
 def placed_vertices(body: PosedBody, xy: np.ndarray, yaw: float, z: float, topology: str = "display") -> np.ndarray:
     """(V, 3) world vertices of the body placed at a chosen cell, yaw and height offset."""
     with torch.no_grad():
-        v = anny_body().forward(canonical_pose(body.pose), topology=topology).vertices[0].float()
+        v = anny_body().forward(canonical_pose(body.pose), body.phenotype, topology=topology).vertices[0].float()
         xy_t = torch.tensor(np.asarray(xy, np.float32)[None])
         f32 = torch.float32
         return _world(v, xy_t, torch.tensor([yaw], dtype=f32), torch.tensor([z], dtype=f32))[0].numpy()

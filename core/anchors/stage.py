@@ -14,6 +14,7 @@ from core.anchors.optimise import OptimiseConfig, optimise_rigid
 from core.anchors.placement import PlacementScene, PosedBody, nan_best, score_pose, settle_height
 from core.anchors.pose_cvae import PoseCVAE
 from core.anchors.refiner import PlaceRefiner, refine
+from core.body.model import Phenotype
 from core.anchors.sampling import Choice, SamplingConfig, choose, top_candidates
 from core.data.actions import ACTION_TABLE, ACTIONS
 from core.errors import UserError
@@ -58,10 +59,10 @@ def polish(ps: PlacementScene, body: PosedBody, choice: Choice, config: Optimise
 def place_anchors(ps: PlacementScene, actions: list[str], model: PoseCVAE, seed: int,
                   tries: int = POSE_TRIES, config: SamplingConfig = SamplingConfig(),
                   refiner: PlaceRefiner | None = None, optimise: OptimiseConfig | None = None,
-                  ghosts: int = GHOSTS) -> list[PlacedAnchor]:
-    """One anchor per action, in order: a PoseCVAE sample scored, penalised and sampled (the next
-    sample when one fits nowhere), then moved by the PlaceRefiner and polished, each when given.
-    An action with nowhere to go is a UserError."""
+                  ghosts: int = GHOSTS, phenotype: Phenotype = Phenotype()) -> list[PlacedAnchor]:
+    """One anchor per action, in order: a PoseCVAE sample on the `phenotype` body scored, penalised and
+    sampled (the next sample when one fits nowhere), then moved by the PlaceRefiner and polished, each
+    when given. An action with nowhere to go is a UserError."""
     gen = torch.Generator().manual_seed(seed)
     refine_gen = torch.Generator().manual_seed(seed + 1)  # refining or not leaves the other draws alone
     rng = np.random.default_rng(seed)
@@ -72,7 +73,7 @@ def place_anchors(ps: PlacementScene, actions: list[str], model: PoseCVAE, seed:
         for _ in range(tries):
             with torch.no_grad():
                 rot, height = model.sample([action], gen)
-            body = PosedBody.from_sample(action, rot[0].double().numpy(), float(height[0]))
+            body = PosedBody.from_sample(action, rot[0].double().numpy(), float(height[0]), phenotype)
             placements = score_pose(ps, body)
             c = choose(placements, action, rng, chosen, config)
             if c is not None:
@@ -91,10 +92,11 @@ def place_anchors(ps: PlacementScene, actions: list[str], model: PoseCVAE, seed:
     return out
 
 
-def validity_heatmap(ps: PlacementScene, action: str, model: PoseCVAE, seed: int, poses: int = 8) -> np.ndarray:
+def validity_heatmap(ps: PlacementScene, action: str, model: PoseCVAE, seed: int, poses: int = 8,
+                     phenotype: Phenotype = Phenotype()) -> np.ndarray:
     """Best score per cell over `poses` PoseCVAE samples of `action`: one pose fits only seats of its
     own height, the best of several shows every usable seat."""
     with torch.no_grad():
         rot, height = model.sample([action] * poses, torch.Generator().manual_seed(seed))
-    bodies = PosedBody.from_samples(action, rot.numpy(), height.numpy())
+    bodies = PosedBody.from_samples(action, rot.numpy(), height.numpy(), phenotype)
     return nan_best(np.stack([score_pose(ps, b).heatmap for b in bodies]))

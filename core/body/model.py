@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import astuple, dataclass, field
+from dataclasses import astuple, dataclass, field, fields
 from typing import Literal, Protocol
 
 import torch
 
 from core.body.skeleton import Skeleton
+from core.errors import UserError
 
 Topology = Literal["display", "scoring"]
 
@@ -30,6 +31,27 @@ class Phenotype:
 
     def as_dict(self) -> dict[str, float]:
         return dict(zip(("gender", "age", "muscle", "weight", "height", "proportions"), astuple(self)))
+
+    def as_meta(self) -> dict:
+        """How a motion or export names the body it was made for."""
+        return {"model": "anny", "phenotype": self.as_dict()}
+
+    @classmethod
+    def parse(cls, text: str) -> "Phenotype":
+        """`--body-shape 'height=0.8,weight=0.3'`: the named controls, the others at their defaults."""
+        names = [f.name for f in fields(cls)]
+        values: dict[str, float] = {}
+        for part in (p for p in text.split(",") if p.strip()):
+            name, _, value = (x.strip() for x in part.partition("="))
+            try:
+                number = float(value)
+            except ValueError:
+                number = float("nan")
+            if name not in names or not 0.0 <= number <= 1.0:
+                raise UserError(f"--body-shape {text!r}: give name=value pairs with values in [0, 1], the names "
+                                f"among {', '.join(names)} (e.g. 'height=0.8,weight=0.3').")
+            values[name] = number
+        return cls(**values)
 
 
 @dataclass(frozen=True)

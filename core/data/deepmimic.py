@@ -444,7 +444,7 @@ def import_clip(path: str | Path, fps: float = FPS, phenotype: Phenotype = Pheno
         "source_frames": len(raw.times),
         "loop": raw.loop,
         "character": "pybullet_data/humanoid/humanoid.urdf (globalScaling 0.25)",
-        "body": {"model": "anny", "phenotype": phenotype.as_dict()},
+        "body": phenotype.as_meta(),
         "retarget": {
             "translation_scale": round(scale, 5),
             "scale_rule": "Anny hip-knee-ankle length / humanoid hip-knee-ankle length",

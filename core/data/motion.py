@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from core.body.model import Pose
+from core.body.model import Phenotype, Pose
 from core.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from core.body.skeleton import NUM_JOINTS
 from core.errors import UserError
@@ -44,6 +44,15 @@ class Motion:
     @property
     def duration(self) -> float:
         return len(self) / self.fps
+
+    @property
+    def phenotype(self) -> Phenotype:
+        """The Anny body this motion was made for (`meta["body"]`); the default body when it says none."""
+        try:
+            return Phenotype(**(self.meta.get("body") or {}).get("phenotype", {}))
+        except (TypeError, ValueError, AttributeError):
+            raise UserError(f"the motion's meta names a body shape this version cannot read: "
+                            f"{self.meta.get('body')!r}.") from None
 
     def pose(self, frames: slice | np.ndarray | None = None) -> Pose:
         """The frames as a batched SMPL-22 Pose (rotation matrices)."""

@@ -193,20 +193,24 @@ def sample_walk(rng: np.random.Generator) -> StaticPose:
 SAMPLERS = {"sit": sample_sit, "lie": sample_lie, "stand": sample_stand, "walk": sample_walk, "squat": sample_squat}
 
 
+def pelvis_above_support(action: str, verts: np.ndarray) -> float:
+    """The pelvis height above its support of a canonical pose whose scoring-mesh vertices, posed with
+    the pelvis at z = 0, are `verts` (V, 3)."""
+    if action == "sit":
+        # The seat supports what lies behind the knees: thighs and buttocks, not the hanging feet.
+        # Canonical sitters face +x; hands hanging beside the seat (|y| > 0.18) are not supported.
+        under = (verts[:, 0] < 0.12) & (np.abs(verts[:, 1]) < 0.18)
+        return float(-verts[under, 2].min())
+    return float(-verts[:, 2].min())
+
+
 def settle(poses: list[StaticPose]) -> None:
     """Measure each pose's pelvis height above its support on the scoring mesh (in place)."""
-    body = anny_body()
     rot = torch.tensor(np.stack([p.rotations for p in poses]), dtype=torch.float32)
     with torch.no_grad():
-        v = body.forward(Pose(torch.zeros(len(poses), 3), rot), topology="scoring").vertices.numpy()
+        v = anny_body().forward(Pose(torch.zeros(len(poses), 3), rot), topology="scoring").vertices.numpy()
     for p, verts in zip(poses, v):
-        if p.action == "sit":
-            # The seat supports what lies behind the knees: thighs and buttocks, not the hanging feet.
-            # Canonical sitters face +x; hands hanging beside the seat (|y| > 0.18) are not supported.
-            under = (verts[:, 0] < 0.12) & (np.abs(verts[:, 1]) < 0.18)
-            p.pelvis_height = float(-verts[under, 2].min())
-        else:
-            p.pelvis_height = float(-verts[:, 2].min())
+        p.pelvis_height = pelvis_above_support(p.action, verts)
 
 
 def sample_poses(action: str, count: int, rng: np.random.Generator) -> list[StaticPose]:

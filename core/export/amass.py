@@ -46,7 +46,7 @@ def amass_arrays(motion: Motion, phenotype: Phenotype | None = None, gender: str
     poses[:, :66] = motion.rotations.reshape(n, 66)
     meta = dict(motion.meta)
     if phenotype is not None:
-        meta["body"] = {"model": "anny", "phenotype": phenotype.as_dict()}
+        meta["body"] = phenotype.as_meta()
     arrays = {key: poses[:, part] for key, part in POSES_LAYOUT.items()}
     arrays.update(
         trans=motion.trans, poses=poses, betas=betas, num_betas=np.int64(len(betas)),

@@ -131,8 +131,9 @@ def _nodes(binding: SkinBinding, skeleton: Skeleton) -> list[dict]:
     return nodes
 
 
-def gltf_document(motion: Motion, phenotype: Phenotype = Phenotype()) -> tuple[dict, bytes]:
-    """The glTF JSON and its binary buffer for a motion on an Anny body shape."""
+def gltf_document(motion: Motion, phenotype: Phenotype | None = None) -> tuple[dict, bytes]:
+    """The glTF JSON and its binary buffer for a motion on an Anny body shape (the motion's own when None)."""
+    phenotype = motion.phenotype if phenotype is None else phenotype
     binding = anny_skin_binding(phenotype)
     bin_ = _Binary()
     mesh = _mesh(bin_, binding)
@@ -141,8 +142,7 @@ def gltf_document(motion: Motion, phenotype: Phenotype = Phenotype()) -> tuple[d
     animation = _animation(bin_, motion)
     doc = {
         "asset": {"version": "2.0", "generator": "scenemotion",
-                  "extras": {"fps": motion.fps, "frames": len(motion), "body": {"model": "anny",
-                                                                                "phenotype": phenotype.as_dict()}}},
+                  "extras": {"fps": motion.fps, "frames": len(motion), "body": phenotype.as_meta()}},
         "scene": 0,
         "scenes": [{"name": "scenemotion", "nodes": [0, MESH_NODE]}],
         "nodes": _nodes(binding, anny_body().skeleton(phenotype)),
@@ -159,7 +159,7 @@ def gltf_document(motion: Motion, phenotype: Phenotype = Phenotype()) -> tuple[d
     return doc, bytes(bin_.blob)
 
 
-def glb_bytes(motion: Motion, phenotype: Phenotype = Phenotype()) -> bytes:
+def glb_bytes(motion: Motion, phenotype: Phenotype | None = None) -> bytes:
     """The whole .glb file: 12-byte header, JSON chunk (space-padded), BIN chunk (zero-padded)."""
     doc, blob = gltf_document(motion, phenotype)
     text = json.dumps(doc, separators=(",", ":")).encode()

@@ -49,8 +49,10 @@ def _encode(motion: Motion, fmt: str, phenotype: Phenotype, bvh_scale: float) ->
 
 
 def export_motion(motion: Motion, out_dir: str | Path, stem: str, formats: Iterable[str] = FORMATS,
-                  phenotype: Phenotype = Phenotype(), bvh_scale: float = 1.0) -> ExportResult:
-    """Write `out_dir/stem.<fmt>` for each format; `bvh_scale` 100 writes the BVH in centimetres."""
+                  phenotype: Phenotype | None = None, bvh_scale: float = 1.0) -> ExportResult:
+    """Write `out_dir/stem.<fmt>` for each format, on `phenotype` (else the body the motion was made for);
+    `bvh_scale` 100 writes the BVH in centimetres."""
+    phenotype = motion.phenotype if phenotype is None else phenotype
     chosen = _check_formats(formats)
     _check_stem(stem)
     if len(motion) == 0 or not motion.fps > 0:

@@ -1,6 +1,7 @@
 """How a motion's body sits in its scene, frame by frame: collisions, and floating or sinking.
 
-Every `step`-th frame poses Anny's scoring mesh and looks its vertices up in the scene's SDF volume.
+Every `step`-th frame poses the scoring mesh of the Anny body the motion was made for and looks its
+vertices up in the scene's SDF volume.
 Non-collision is the share of vertices not deeper than CONTACT_TOLERANCE inside the scene (the
 paper's POSA-style score). A body rests on its support when its lowest-lying vertex is at the
 surface: the closest vertex's signed distance is how far the body floats above everything (> 0) or
@@ -43,7 +44,8 @@ def scene_fit(motion: Motion, sdf: SDFGrid, step: int = 3, batch: int = 64) -> S
     free, closest = [], []
     with torch.no_grad():
         for a in range(0, len(frames), batch):
-            v = anny_body().forward(motion.pose(frames[a:a + batch]), topology="scoring").vertices.float()
+            v = anny_body().forward(motion.pose(frames[a:a + batch]), motion.phenotype,
+                                    topology="scoring").vertices.float()
             d = sdf(v)
             free.append((d > -CONTACT_TOLERANCE).float().mean(1).numpy())
             closest.append(d.min(1).values.numpy())

@@ -5,6 +5,11 @@ frame) that start in the start anchor's pose, follow the path and end in the end
 number of frames follows the path length and the walking speed the model learned (or `frames`).
 A path too long for one pass (MAX_FRAMES) is cut into pieces completed one after another: each
 piece ends in mid-walk, with no pose given, and the next one starts from the pose it reached.
+
+The motion CVAE learnt the default Anny body. Another body shape runs through it at the default
+body's size: heights are divided by the ratio of the two bodies' standing pelvis heights on the way
+in and multiplied by it on the way out (a leg-length retarget; the rotations are kept), and the
+motion says which body it was made for (`Motion.phenotype`), for the clean-up, scoring and export.
 """
 
 from __future__ import annotations
@@ -17,6 +22,8 @@ import numpy as np
 import torch
 
 from core.anchors.local_scene import ScenePoints
+from core.body.anny_body import anny_body
+from core.body.model import Phenotype
 from core.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle, matrix_to_rot6d
 from core.body.skeleton import heading_of, standing_root
 from core.data.motion import FPS, Motion
@@ -147,10 +154,24 @@ def _pieces(model: MotionModel, start: PoseAnchor, end: PoseAnchor, path: np.nda
     return out
 
 
+def height_ratio(phenotype: Phenotype) -> float:
+    """How much taller than the default body `phenotype` stands, pelvis over floor (1 for the default)."""
+    body = anny_body()
+    return 1.0 if phenotype == Phenotype() else body.standing_pelvis_height(phenotype) / body.standing_pelvis_height()
+
+
+def _scaled_height(anchor: PoseAnchor, factor: float) -> PoseAnchor:
+    return PoseAnchor(anchor.action, anchor.trans * np.array([1.0, 1.0, factor]), anchor.rotations)
+
+
 def complete(ms: MotionScene, start: PoseAnchor, end: PoseAnchor, path: np.ndarray, model: MotionModel,
-             samples: int = 1, seed: int = 0, refine: bool = True, frames: int | None = None) -> list[Motion]:
-    """`samples` motions from `start` to `end` along `path` ((K, 2) world polyline), one batched pass per
-    piece. `refine=False` uses the planned path directly as the trajectory (the paper's "Ours*")."""
+             samples: int = 1, seed: int = 0, refine: bool = True, frames: int | None = None,
+             phenotype: Phenotype = Phenotype()) -> list[Motion]:
+    """`samples` motions of the `phenotype` body from `start` to `end` along `path` ((K, 2) world
+    polyline), one batched pass per piece. `refine=False` uses the planned path directly as the
+    trajectory (the paper's "Ours*")."""
+    ratio = height_ratio(phenotype)
+    start, end = _scaled_height(start, 1.0 / ratio), _scaled_height(end, 1.0 / ratio)
     path = _with_ends(path, start, end)
     total = frames or model.frames_for(path_length(path), start.action, end.action)
     rng = np.random.default_rng(seed)
@@ -174,8 +195,9 @@ def complete(ms: MotionScene, start: PoseAnchor, end: PoseAnchor, path: np.ndarr
     for s in range(samples):
         m = Motion(np.concatenate([p.trans for p in parts[s]]), np.concatenate([p.rotations for p in parts[s]]), FPS)
         m.actions = _label(m, start.action, end.action)
+        m.trans[:, 2] *= ratio
         m.meta = {"generator": "core.motion.complete", "refined": refine, "seed": seed, "sample": s,
                   "pieces": len(pieces), "start": start.action, "end": end.action,
-                  "path": resample_polyline(path, max(2, len(path))).tolist()}
+                  "path": resample_polyline(path, max(2, len(path))).tolist(), "body": phenotype.as_meta()}
         out.append(m)
     return out

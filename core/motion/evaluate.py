@@ -187,7 +187,8 @@ def table3(scenes: int = 10, samples: int = 5, seed: int = 0, progress: Callable
                "ours": complete(case.scene, case.start, case.end, case.path, model, samples, seed + k)}
         for row, ms in raw.items():
             figures[row, False].append(ms)
-            figures[row, True].append([postoptimise(m, case.scene.sdf, case.start, case.end) for m in ms])
+            figures[row, True].append([postoptimise(m, case.scene.sdf, case.start, case.end, path=case.path)
+                                       for m in ms])
         if progress:
             progress(f"table 3: segment {k + 1}/{len(cases)}")
     reference = encode(encoder, [c.reference for c in cases])

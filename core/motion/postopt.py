@@ -2,6 +2,10 @@
 
 The network's frames are close to, not exactly at, the anchors, its feet slide a little in stance,
 and a hand or knee may graze furniture. In order:
+0. corridor: where the pelvis strays more than `corridor` from the planned path (the network
+   may swing a get-up or a turn wide, through the wall the path went round), it is pulled back,
+   smoothly; the path was planned where a person fits, so near it the body is clear of the scene.
+   A body over the furniture it gets up from or sits down on is left where it is;
 1. penetration push-out: a smooth per-frame pelvis offset, found by Gauss-Newton on the scene SDF at
    the body's scoring vertices, that lifts or moves the body out of what it is inside of and lowers a
    body that floats above everything onto its support (nobody in these motions jumps: some part of
@@ -21,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 from scipy.linalg import solveh_banded
+from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
 from core.body.anny_body import anny_body
@@ -37,6 +42,9 @@ PUSH_EVERY = 2  # every 2nd scoring vertex (~600) finds what the body is inside 
 @dataclass(frozen=True)
 class PostOptConfig:
     blend: int = 24  # frames over which an end correction fades out (the network already ends near the anchors)
+    corridor: float = 0.15  # m the pelvis may stray from the planned path (walkable cells clear 0.22 m)
+    corridor_smooth: float = 6.0  # frames: the sigma of the pull-back's smoothing
+    corridor_passes: int = 4  # smoothing flattens a pull's peak: a few passes take out what is left
     push_steps: int = 8  # Gauss-Newton iterations of the push-out
     push_margin: float = 0.005  # m: vertices deeper than this inside the scene are pushed out
     push_weight: float = 1e3  # per penetrating vertex
@@ -83,6 +91,44 @@ def match_ends(motion: Motion, start: PoseAnchor | None, end: PoseAnchor | None,
     return out
 
 
+def nearest_on_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """(N, 2) the closest point of a (K, 2) polyline to each of (N, 2) points."""
+    a, ab = polyline[:-1], np.diff(polyline, axis=0)
+    t = np.einsum("nkd,kd->nk", points[:, None] - a[None], ab) / np.maximum(np.einsum("kd,kd->k", ab, ab), 1e-12)
+    q = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]  # (N, K-1, 2)
+    best = np.linalg.norm(points[:, None] - q, axis=-1).argmin(1)
+    return q[np.arange(len(points)), best]
+
+
+FURNITURE_PROBE = (0.15, 0.3, 0.45)  # m above the floor: inside something here, the pelvis is over furniture
+
+
+def _over_furniture(sdf: SDFGrid, xy: np.ndarray) -> np.ndarray:
+    k = len(FURNITURE_PROBE)
+    heights = np.broadcast_to(np.array(FURNITURE_PROBE)[None, :, None], (len(xy), k, 1))
+    probes = np.concatenate([np.repeat(xy[:, None], k, 1), heights], axis=-1)
+    with torch.no_grad():
+        return (sdf(torch.from_numpy(probes).float()) < 0).any(1).numpy()
+
+
+def keep_to_path(motion: Motion, path: np.ndarray, sdf: SDFGrid | None, cfg: PostOptConfig) -> Motion:
+    """Pull the pelvis back to within cfg.corridor of the (K, 2) planned path, joined to both ends,
+    except over furniture."""
+    trans = motion.trans.astype(np.float64).copy()
+    polyline = np.concatenate([trans[:1, :2], np.asarray(path, float).reshape(-1, 2), trans[-1:, :2]])
+    for _ in range(cfg.corridor_passes):
+        off = trans[:, :2] - nearest_on_polyline(trans[:, :2], polyline)
+        dist = np.linalg.norm(off, axis=1, keepdims=True)
+        excess = np.maximum(dist - cfg.corridor, 0.0)
+        if sdf is not None:
+            excess[_over_furniture(sdf, trans[:, :2])] = 0.0
+        if excess.max() < 1e-3:
+            break
+        pull = gaussian_filter1d(-off / np.maximum(dist, 1e-9) * excess, cfg.corridor_smooth, axis=0, mode="nearest")
+        trans[:, :2] += pull
+    return Motion(trans, motion.rotations, motion.fps, motion.actions, motion.meta)
+
+
 def _smoothing(n: int, cfg: PostOptConfig) -> np.ndarray:
     """(n, n) quadratic form of the offset's size, velocity and acceleration penalties."""
     d1, d2 = np.diff(np.eye(n), axis=0), np.diff(np.eye(n), 2, axis=0)
@@ -97,6 +143,19 @@ def _sdf_gradient(sdf: SDFGrid, points: torch.Tensor, h: float) -> np.ndarray:
     return ((s[0] - s[1]) / (2 * h)).double().numpy()
 
 
+def back_towards_body(gradient: np.ndarray, to_pelvis: np.ndarray, standing: np.ndarray) -> np.ndarray:
+    """(K, 3) SDF gradients at penetrating vertices, their horizontal part turned back towards the pelvis
+    (`to_pelvis`, (K, 2)) where it points away and the body stands on the floor (`standing`, (K,)).
+
+    A hand past the middle of a thin wall finds the wall's far face nearer, and its gradient points out
+    of the room; but a limb of a body on the floor went in from the body's side, so out is back towards
+    it. Not so over a bed: a sitter's dangling feet are outside its pelvis, and their gradient is right."""
+    away = ((gradient[:, :2] * to_pelvis).sum(1) < 0) & standing
+    out = gradient.copy()
+    out[away, :2] *= -1.0
+    return out
+
+
 def push_out(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
     """Shift the pelvis per frame (smoothly, ends fixed) until the body's vertices leave the scene, and
     lower a body that floats above everything onto its support.
@@ -107,10 +166,12 @@ def push_out(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
     on the offset's size, velocity and acceleration; the linearised problem of all frames at once is one
     banded solve per iteration."""
     with torch.no_grad():
-        verts = anny_body().forward(motion.pose(), topology="scoring").vertices.float()[:, ::PUSH_EVERY]
+        posed = anny_body().forward(motion.pose(), motion.phenotype, topology="scoring")
+        verts = posed.vertices.float()[:, ::PUSH_EVERY]
     n = len(motion)
     if n < 3:
         return motion
+    on_furniture = _over_furniture(sdf, motion.trans[:, :2].astype(np.float64))
     smooth = np.kron(_smoothing(n, cfg)[1:-1, 1:-1], np.eye(3))  # the end frames stay where they are
     d = np.zeros((n, 3))
     rows = np.arange(n)
@@ -140,6 +201,8 @@ def push_out(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
         g = _sdf_gradient(sdf, verts[np.concatenate([f_in, rows]), np.concatenate([v_in, low])] +
                           torch.from_numpy(d[np.concatenate([f_in, rows])]).float(), cfg.push_spacing)
         g_in, g_low = g[:len(f_in)], g[len(f_in):] * floating[:, None]
+        g_in = back_towards_body(g_in, motion.trans[f_in, :2] - verts[f_in, v_in, :2].double().numpy(),
+                                 ~on_furniture[f_in])
         jtj = np.zeros((n, 3, 3))
         jtr = np.zeros((n, 3))
         np.add.at(jtj, f_in, cfg.push_weight * g_in[:, :, None] * g_in[:, None, :])
@@ -217,12 +280,12 @@ def _turn_towards(g: np.ndarray, local: np.ndarray, goal: np.ndarray, weight: np
 
 def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
     """Pin each foot while it is in stance and re-solve its leg."""
-    skel = anny_body().skeleton()
+    skel = anny_body().skeleton(motion.phenotype)
     pose = motion.pose()
     rot = pose.rotations.double().numpy().copy()
     trans = motion.trans.astype(np.float64)
     joints, glob = (x.numpy() for x in skel.forward_kinematics(torch.from_numpy(trans), torch.from_numpy(rot)))
-    ankle_floor = flat_ankle_height(skel, anny_body().standing_pelvis_height())
+    ankle_floor = flat_ankle_height(skel, anny_body().standing_pelvis_height(motion.phenotype))
     for side in ("left", "right"):
         leg = Leg.of(skel, side)
         ankle, toe, g_ankle = joints[:, leg.ankle], joints[:, leg.foot], glob[:, leg.ankle]
@@ -253,9 +316,12 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
 
 
 def postoptimise(motion: Motion, sdf: SDFGrid | None, start: PoseAnchor | None, end: PoseAnchor | None,
-                 cfg: PostOptConfig = PostOptConfig()) -> Motion:
-    """The clean-up in order: push-out (when an SDF is given), foot planting, exact ends."""
+                 cfg: PostOptConfig = PostOptConfig(), path: np.ndarray | None = None) -> Motion:
+    """The clean-up in order: the path corridor (when the planned path is given), push-out (when an
+    SDF is given), foot planting, exact ends."""
     out = match_ends(motion, start, end, cfg.blend)
+    if path is not None:
+        out = keep_to_path(out, path, sdf, cfg)
     if sdf is not None:
         out = push_out(out, sdf, cfg)
     out = plant_feet(out, cfg)

@@ -27,6 +27,11 @@ def test_synth_writes_every_format_for_every_sample(synthesised):
     prov = json.loads((out / "provenance.json").read_text())
     assert prov["actions"] == ["sit", "stand"] and prov["samples"] == 2 and len(prov["motions"]) == 2
     assert "pose_cvae.pt" in prov["models"]
+    assert prov["body"]["phenotype"]["height"] == 0.5
+    for m in prov["motions"]:  # every frame's fit is on record
+        fit = m["scene_fit"]
+        assert fit["frames_scored"] == m["frames"] and 0.0 <= fit["worst_non_collision"] <= 1.0
+        assert fit["max_sink_m"] >= 0.0 and fit["max_float_m"] >= 0.0
 
 
 def test_the_samples_differ_and_reimport(synthesised):
@@ -41,6 +46,7 @@ def test_the_samples_differ_and_reimport(synthesised):
     (["--actions", "sit,dance"], "give a comma-separated list"),
     (["--actions", "sit", "--samples", "0"], "at least 1"),
     (["--actions", "sit,stand", "--avoid", "1,2,3"], "rectangles"),
+    (["--actions", "sit", "--body-shape", "height=1.5"], "--body-shape"),
 ])
 def test_bad_input_is_one_sentence_and_writes_nothing(capsys, tmp_path, argv, says):
     out = tmp_path / "nothing"

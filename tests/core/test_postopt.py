@@ -74,3 +74,29 @@ def test_a_floating_body_is_lowered_onto_its_support(floor, action):
     after = scene_fit(out, floor, step=1)
     assert after.max_float < 0.03 and after.max_sink < 0.03
     assert _ends_matched(out, start, end)
+
+
+def test_a_pelvis_that_strays_from_its_path_is_pulled_back(floor):
+    from core.motion.postopt import PostOptConfig, keep_to_path, nearest_on_polyline
+
+    m, start, end = _standing(np.zeros(FRAMES), "walk")
+    m.trans[:, 1] += 0.5 * np.sin(np.linspace(0, np.pi, FRAMES)) ** 2  # swings 50 cm wide of the straight path
+    path = np.array([[0.0, 0.0], [0.6, 0.0]])
+    cfg = PostOptConfig()
+    out = keep_to_path(m, path, floor, cfg)
+    stray = np.linalg.norm(out.trans[:, :2] - nearest_on_polyline(out.trans[:, :2].astype(float), path), axis=1)
+    # (the ends move a few millimetres with the smoothing; postoptimise matches them to the anchors last)
+    assert stray.max() < cfg.corridor + 0.03 and np.abs(out.trans[[0, -1]] - m.trans[[0, -1]]).max() < 5e-3
+    assert np.abs(np.diff(out.trans[:, 1], 2)).max() < 0.01  # pulled back smoothly
+    assert np.array_equal(out.rotations, m.rotations) and np.allclose(out.trans[:, 2], m.trans[:, 2])
+
+
+def test_a_limb_past_the_middle_of_a_thin_wall_is_pushed_back_towards_its_body():
+    """Beyond a thin wall's middle the SDF's gradient points out of the room, through the wall: for a body on the
+    floor it is turned back towards the pelvis; over a bed (a sitter's feet outside its pelvis) it is kept."""
+    from core.motion.postopt import back_towards_body
+
+    g = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.2], [0.0, 1.0, 0.0]])
+    to_pelvis = np.array([[0.0, -0.4], [0.0, 0.4], [0.0, -0.4]])
+    out = back_towards_body(g, to_pelvis, np.array([True, True, False]))
+    assert np.allclose(out, [[0.0, -1.0, 0.0], [0.0, 1.0, 0.2], [0.0, 1.0, 0.0]])
