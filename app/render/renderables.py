@@ -3,6 +3,8 @@
 They work in any moderngl context (EGL offscreen or the studio's window). The caller enables depth
 testing and alpha blending; a renderable only touches the state it needs and puts it back.
 `draw_order` tells a renderer when to draw it: 0 opaque, 1 ground overlays, 2 translucent.
+`version` counts the changes made through a renderable's methods (update, pose, colour), so a viewer
+can tell that its last picture still holds and skip drawing it again.
 """
 
 from __future__ import annotations
@@ -14,6 +16,13 @@ from app.render.gl import _with_defines, load_program, mat4_bytes
 from core.paths import SHADERS
 
 OPAQUE, OVERLAY, TRANSLUCENT = 0, 1, 2
+
+
+class Versioned:
+    version = 0
+
+    def changed(self) -> None:
+        self.version += 1
 
 
 def _f32(a: np.ndarray) -> np.ndarray:
@@ -56,7 +65,7 @@ def key_light_direction(view: np.ndarray) -> np.ndarray:
     return d / np.linalg.norm(d)
 
 
-class MeshRenderable:
+class MeshRenderable(Versioned):
     """A triangle mesh with per-vertex colours (alpha from a 4th channel) and an optional wall cut-away.
 
     `colors` is (V, 3) or (V, 4), or one (3,) / (4,) colour for the whole mesh.
@@ -98,6 +107,7 @@ class MeshRenderable:
 
     def update(self, vertices: np.ndarray | None = None, colors: np.ndarray | None = None) -> None:
         """Rewrite positions and/or colours in place (same vertex count; the topology is fixed)."""
+        self.changed()
         if vertices is not None:
             vertices = _f32(vertices)
             if vertices.shape != (self._count, 3):
@@ -218,7 +228,7 @@ def _joint_bytes(skin: np.ndarray) -> bytes:
     return np.ascontiguousarray(skin.transpose(0, 2, 1)).tobytes()  # column-major, per joint
 
 
-class SkinnedBody:
+class SkinnedBody(Versioned):
     """One posed instance of a SkinnedMesh: `pose(skin)` takes one frame's (J, 4, 4) skinning matrices (row-major
     math layout, as mat4_bytes takes them), `color` is an RGB or RGBA tuple (alpha < 1: a translucent ghost).
     Releasing it frees nothing on the GPU: the mesh belongs to whoever made it."""
@@ -236,6 +246,7 @@ class SkinnedBody:
     def color(self, color) -> None:
         c = tuple(float(v) for v in color)
         self._rgba = c if len(c) == 4 else (*c, 1.0)
+        self.changed()
 
     @property
     def ctx(self) -> moderngl.Context:
@@ -251,6 +262,7 @@ class SkinnedBody:
 
     def pose(self, skin: np.ndarray) -> None:
         skin = self.mesh.check(skin)
+        self.changed()
         self.skin = skin
         self._skin_bytes = _joint_bytes(skin)
         self.center = (skin[0] @ self.mesh.bind_center)[:3]  # follows the root joint
@@ -268,7 +280,7 @@ class SkinnedBody:
         pass  # the shared SkinnedMesh holds the GPU buffers
 
 
-class GridOverlay:
+class GridOverlay(Versioned):
     """An RGBA image of grid cells lying on the plane z, one texel per cell (row i = y, column j = x).
 
     It covers `nx * cell` by `ny * cell` metres from `origin` and is drawn without depth writes, so
@@ -305,6 +317,7 @@ class GridOverlay:
         return np.ascontiguousarray(rgba)
 
     def update(self, rgba: np.ndarray) -> None:
+        self.changed()
         rgba = self._check(rgba)
         if rgba.shape[:2] != self.shape:
             raise ValueError(f"overlay update needs a {self.shape} grid, got {rgba.shape[:2]}.")
@@ -364,7 +377,7 @@ def _horizontal_directions(p: np.ndarray) -> np.ndarray:
     return d[idx] / length[idx, None]
 
 
-class LineRenderable:
+class LineRenderable(Versioned):
     """A polyline drawn as a flat ribbon `width` metres wide (for paths on the floor), unlit."""
 
     def __init__(self, ctx: moderngl.Context, points: np.ndarray, colors: np.ndarray, width: float = 0.05) -> None:
@@ -387,6 +400,7 @@ class LineRenderable:
 
     def update(self, points: np.ndarray | None = None, colors: np.ndarray | None = None) -> None:
         """Rewrite points and/or colours in place (same point count)."""
+        self.changed()
         if points is not None:
             points = np.asarray(points, dtype=np.float32)
             if points.shape != (self._count, 3):

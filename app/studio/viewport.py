@@ -171,6 +171,9 @@ class Viewport:
         self.size = (0, 0)
         self.texture = self.depth = self.fbo = None
         self._frame_shown = -1
+        # What the FBO holds: redrawing the same picture every UI frame is most of an idle frame on llvmpipe.
+        self._structure = 0  # bumped by every register / removal, so a reused id() never passes for the old item
+        self._drawn: tuple | None = None
         self._editing = False  # the left press in progress belongs to the Editor, not the orbit
         self._meshes: list[tuple[object, SkinnedMesh]] = []  # (SkinBinding, its mesh on the GPU)
         self.show_scene(state.scene, state.plain_scene)
@@ -190,6 +193,7 @@ class Viewport:
         old = self.items.pop(name, None)
         if old is not None:
             old.release()
+        self._structure += 1
         self.items[name] = renderable
         self.groups[name] = group
         if owner is not None:
@@ -205,6 +209,7 @@ class Viewport:
 
     def remove_group(self, group: str) -> None:
         for name in [n for n, g in self.groups.items() if g == group]:
+            self._structure += 1
             self.items.pop(name).release()
             del self.groups[name]
             self.owners.pop(name, None)
@@ -307,21 +312,30 @@ class Viewport:
         self.fbo = self.ctx.framebuffer(color_attachments=[self.texture], depth_attachment=self.depth)
         self.size = (w, h)
 
-    def render(self, state: StudioState, w: int, h: int) -> None:
+    def render(self, state: StudioState, w: int, h: int, if_changed: bool = False) -> bool:
+        """Draw the viewport into the FBO; with `if_changed`, only when the picture would differ from the
+        one already there (camera, size, cut, what is shown or any change to it). True when it drew."""
         self._ensure_fbo(w, h)
+        cam = self.orbit.camera()
+        view, proj = cam.view_matrix(), cam.projection_matrix(w / h)
+        cut = state.cut_height if state.cut_walls else float("inf")
+        shown = self.visible(state)
+        picture = (w, h, view.tobytes(), proj.tobytes(), cut, self._structure,
+                   tuple((id(r), r.version) for r in shown))
+        if if_changed and picture == self._drawn:
+            return False
+        self._drawn = picture
         ctx = self.ctx
         self.fbo.use()
         ctx.viewport = (0, 0, w, h)
         self.fbo.clear(*BACKGROUND, 1.0, depth=1.0)
         ctx.enable(moderngl.DEPTH_TEST | moderngl.BLEND)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
-        cam = self.orbit.camera()
-        view, proj = cam.view_matrix(), cam.projection_matrix(w / h)
-        cut = state.cut_height if state.cut_walls else float("inf")
-        for r in draw_sequence(self.visible(state), view):
+        for r in draw_sequence(shown, view):
             r.draw(view, proj, cut_height=cut)
         ctx.disable(moderngl.DEPTH_TEST)
         self.screen.use()  # ImGui draws next, into hello_imgui's framebuffer
+        return True
 
     # --- the window ------------------------------------------------------------------------------
 
@@ -330,7 +344,7 @@ class Viewport:
         avail = imgui.get_content_region_avail()
         w, h = max(int(avail.x), 16), max(int(avail.y), 16)
         self.sync(state)
-        self.render(state, w, h)
+        self.render(state, w, h, if_changed=True)
         origin = imgui.get_cursor_screen_pos()
         self.canvas = (origin.x, origin.y, w, h)
         # GL images are bottom-up: flip v.
