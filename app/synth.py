@@ -25,6 +25,7 @@ from core.fileio import write_atomically
 from core.metrics.scene_fit import SceneFit, scene_fit
 from core.pipeline import Pipeline, Progress, Request, StageSettings
 from core.planning.constraints import Constraint
+from core.planning.mask_files import load_mask
 from core.scene.scene import Scene
 
 PREVIEWS = ("png", "gif")
@@ -41,13 +42,7 @@ def avoid_constraint(spec: str, pipeline: Pipeline) -> Constraint:
     """`--avoid`: an .npy boolean mask over the scene's floor grid, or rectangles 'x0,y0,x1,y1[;...]' in metres."""
     grid = pipeline.planning.grid
     if spec.endswith(".npy"):
-        try:
-            mask = np.load(spec).astype(bool)
-        except (OSError, ValueError) as e:
-            raise UserError(f"--avoid {spec}: cannot read the mask ({e}).") from None
-        if mask.shape != grid.shape:
-            raise UserError(f"--avoid {spec}: the mask is {mask.shape}, the scene's floor grid is {grid.shape}.")
-        return Constraint(mask, "avoid")
+        return load_mask(spec, grid.shape, "avoid")
     mask = np.zeros(grid.shape, bool)
     centres = grid.centers()
     for part in spec.split(";"):

@@ -20,7 +20,7 @@ from imgui_bundle import imgui
 from app.render.camera import Camera
 from app.studio.history import with_anchor_edit, with_constraints
 from app.studio.state import StudioState
-from core.planning.constraints import MODES, Constraint
+from core.planning.constraints import MODES, Constraint, union
 from core.scene.grid import FloorGrid
 
 PICK_PX = 8.0  # a press this close to a projected body vertex grabs that anchor
@@ -68,10 +68,7 @@ def brush(mask: np.ndarray, grid: FloorGrid, a: np.ndarray, b: np.ndarray, radiu
 
 
 def masks_of(constraints: tuple[Constraint, ...], shape: tuple[int, int]) -> dict[str, np.ndarray]:
-    out = {m: np.zeros(shape, bool) for m in MODES}
-    for c in constraints:
-        out[c.mode] |= np.asarray(c.mask, bool)
-    return out
+    return {m: union(shape, constraints, m) for m in MODES}
 
 
 @dataclass

@@ -1,5 +1,6 @@
 """The File and Edit menus and their dialogs: scenes (open any mesh file), sessions (save, open,
-autosave), export of the chosen motion, screenshots, undo and redo with their shortcuts.
+autosave), export of the chosen motion, painted masks out to and in from files (core.planning.mask_files,
+what `synth --avoid` reads), screenshots, undo and redo with their shortcuts.
 
 Exports encode on a background thread (GLB skinning takes a while) and report to the Log; a
 screenshot is read from the window's framebuffer after the UI was drawn and before it is swapped,
@@ -18,10 +19,13 @@ from imgui_bundle import imgui
 
 from app.studio import session as sessions
 from app.studio.browser import FileBrowser
+from app.studio.history import with_constraints
 from app.studio.state import StudioState
 from app.studio.viewport import OrbitCamera, Viewport
 from core.errors import UserError
 from core.export.writer import FORMATS, ExportResult, export_motion
+from core.planning.constraints import MODES, Constraint, union
+from core.planning.mask_files import load_mask, save_masks
 from core.scene.scene import Scene
 
 CAMERA_FIELDS = ("yaw", "pitch", "distance", "ortho", "ortho_height")
@@ -54,7 +58,7 @@ def apply_view(view: dict, orbit: OrbitCamera, state: StudioState) -> None:
 class Files:
     state: StudioState
     viewport: Viewport | None = None
-    dialog: str | None = None  # "scene" | "save" | "open" | "export" while its window is open
+    dialog: str | None = None  # "scene" | "save" | "open" | "export" | "masks_out" | "masks_in" while open
     session_path: str = "session.json"
     export_folder: str = "exports"
     export_stem: str = ""
@@ -62,7 +66,9 @@ class Files:
     autosave: Path | None = None  # None: scripted runs and tests that did not ask for one
     pending_screenshot: Path | None = None
     pending_view: dict | None = None  # a loaded session's camera, applied once the viewport exists
+    mask_stem: str = "exports/masks"
     scenes: FileBrowser = field(default_factory=lambda: FileBrowser(MESH_SUFFIXES))
+    masks: FileBrowser = field(default_factory=lambda: FileBrowser((".npy",)))
     scene_up: str = "auto"
     scene_units: str = "auto"
     _pool: ThreadPoolExecutor = field(default_factory=lambda: ThreadPoolExecutor(1, "scenemotion-export"))
@@ -149,6 +155,40 @@ class Files:
         self.state.say(f"exporting {len(motion)} frames as {', '.join(formats)} to {folder}")
         return True
 
+    def export_masks(self, stem: str | Path) -> bool:
+        """The committed painted masks as stem.avoid.npy / stem.block.npy; the Log says which (or why not)."""
+        r = self.state.committed
+        try:
+            if r is None:
+                raise UserError("nothing to export yet: run the pipeline first.")
+            written = save_masks(r.constraints, self._grid_shape(), stem)
+        except UserError as e:
+            self.state.say(str(e))
+            return False
+        self.state.say("masks saved to " + ", ".join(str(p) for p in written))
+        return True
+
+    def import_mask(self, path: str | Path) -> bool:
+        """Add a mask file's cells to the painted ones (its mode from its name, *.block.npy, else avoid):
+        one undo step, and the paths re-plan."""
+        r = self.state.committed
+        try:
+            if r is None:
+                raise UserError("run the pipeline first: a mask is added to the current request.")
+            shape = self._grid_shape()
+            added = load_mask(path, shape)
+        except UserError as e:
+            self.state.say(str(e))
+            return False
+        every = (*r.constraints, added)
+        merged = tuple(Constraint(union(shape, every, m), m) for m in MODES if union(shape, every, m).any())
+        self.state.commit(with_constraints(r, merged), f"imported {int(added.mask.sum())} {added.mode} cells from "
+                                                       f"{path}; re-planning paths")
+        return True
+
+    def _grid_shape(self) -> tuple[int, int]:
+        return self.state.worker.pipeline.planning.grid.shape
+
     def screenshot(self, path: str | Path | None = None) -> Path:
         """Save the next frame of the whole window (UI included) as a PNG."""
         self.pending_screenshot = Path(path or Path(self.export_folder) / time.strftime("screenshot-%Y%m%d-%H%M%S.png"))
@@ -184,7 +224,10 @@ class Files:
             for label, dialog, tip in (("Open scene...", "scene", "any room mesh: PLY, OBJ, GLB, glTF or STL"),
                                        ("Open session...", "open", "reopen a saved session of this scene"),
                                        ("Save session...", "save", "actions, seeds, choices, moves, masks, view"),
-                                       ("Export motion...", "export", "the chosen motion as npz / bvh / glb")):
+                                       ("Export motion...", "export", "the chosen motion as npz / bvh / glb"),
+                                       ("Export masks...", "masks_out",
+                                        "the painted regions as .npy grids (`synth --avoid` reads the avoid one)"),
+                                       ("Import mask...", "masks_in", "add a .npy grid's cells to the painted ones")):
                 if imgui.menu_item(label, "", False)[0]:
                     self.dialog = dialog
                 _tip(tip)
@@ -214,7 +257,8 @@ class Files:
     def dialogs(self) -> None:
         if self.dialog is None:
             return
-        titles = {"scene": "Open scene", "save": "Save session", "open": "Open session", "export": "Export motion"}
+        titles = {"scene": "Open scene", "save": "Save session", "open": "Open session", "export": "Export motion",
+                  "masks_out": "Export masks", "masks_in": "Import mask"}
         vp = imgui.get_main_viewport()
         imgui.set_next_window_pos(vp.get_center(), imgui.Cond_.appearing, imgui.ImVec2(0.5, 0.5))
         opened, keep = imgui.begin(titles[self.dialog], True, imgui.WindowFlags_.always_auto_resize
@@ -225,6 +269,19 @@ class Files:
                 self._export_fields()
             elif self.dialog == "scene":
                 keep = keep and not self._scene_fields()
+            elif self.dialog == "masks_in":
+                picked = self.masks.show("mask")
+                chosen = picked or (Path(self.masks.path) if Path(self.masks.path).is_file() else None)
+                imgui.begin_disabled(chosen is None)
+                clicked = imgui.button("Import")
+                imgui.end_disabled()
+                if (clicked or picked is not None) and self.import_mask(chosen):
+                    keep = False
+            elif self.dialog == "masks_out":
+                _, self.mask_stem = imgui.input_text("name", self.mask_stem)
+                _tip("writes name.avoid.npy and / or name.block.npy")
+                if imgui.button("Export") and self.export_masks(self.mask_stem):
+                    keep = False
             else:
                 _, self.session_path = imgui.input_text("file", self.session_path)
                 _tip("a .json session file")
