@@ -135,7 +135,8 @@ class Studio:
         d.dockable_windows = [
             _window("Viewport", "MainDockSpace", self.viewport_window, no_padding=True),
             _window("Pipeline", "LeftSpace", lambda: panels.pipeline_panel(self.state)),
-            _window("Log", "LogSpace", lambda: panels.log_panel(self.state)),
+            _window("History", "LogSpace", lambda: panels.history_panel(self.state)),
+            _window("Log", "LogSpace", lambda: panels.log_panel(self.state), focus=True),  # the tab in front
             _window("Outliner", "RightSpace", lambda: outliner.outliner_panel(self.state)),
             _window("Inspector", "InspectorSpace", lambda: outliner.inspector_panel(self.state)),
             _window("Timeline", "BottomSpace", lambda: panels.timeline_panel(self.state)),
@@ -143,8 +144,10 @@ class Studio:
         return p
 
 
-def _window(label: str, space: str, gui: Callable[[], None], no_padding: bool = False) -> hello_imgui.DockableWindow:
+def _window(label: str, space: str, gui: Callable[[], None], no_padding: bool = False,
+            focus: bool = False) -> hello_imgui.DockableWindow:
     w = hello_imgui.DockableWindow(label, space, gui)
+    w.focus_window_at_next_frame = focus
     if no_padding:
         w.imgui_window_flags = imgui.WindowFlags_.no_scrollbar | imgui.WindowFlags_.no_scroll_with_mouse
     return w

@@ -62,33 +62,49 @@ def with_constraints(r: Request, constraints: tuple[Constraint, ...]) -> Request
 
 
 class History:
-    """Linear undo/redo over committed requests; a new commit after undos drops the redo branch."""
+    """Linear undo/redo over committed requests, each with the sentence that said what the edit was;
+    a new commit after undos drops the redo branch."""
 
     def __init__(self) -> None:
-        self.past: list[Request] = []
-        self.future: list[Request] = []
+        self.past: list[tuple[Request, str]] = []
+        self.future: list[tuple[Request, str]] = []  # the next redo last
         self.current: Request | None = None
+        self.label = ""
 
-    def push(self, r: Request) -> bool:
+    def push(self, r: Request, label: str = "") -> bool:
         """Make `r` current; False (and nothing changes) when it equals the current request."""
         if self.current is not None and request_key(self.current) == request_key(r):
             return False
         if self.current is not None:
-            self.past.append(self.current)
+            self.past.append((self.current, self.label))
             del self.past[:-HISTORY_LIMIT]
-        self.current, self.future = r, []
+        self.current, self.label, self.future = r, label, []
         return True
 
     def undo(self) -> Request | None:
         if not self.past:
             return None
-        self.future.append(self.current)
-        self.current = self.past.pop()
+        self.future.append((self.current, self.label))
+        self.current, self.label = self.past.pop()
         return self.current
 
     def redo(self) -> Request | None:
         if not self.future:
             return None
-        self.past.append(self.current)
-        self.current = self.future.pop()
+        self.past.append((self.current, self.label))
+        self.current, self.label = self.future.pop()
+        return self.current
+
+    def labels(self) -> list[str]:
+        """Every step's sentence, oldest first; step len(past) is the current one."""
+        current = [self.label] if self.current is not None else []
+        return [label for _, label in self.past] + current + [label for _, label in reversed(self.future)]
+
+    def go(self, step: int) -> Request | None:
+        """Undo or redo until step `step` of labels() is current; None when it already is or is no step."""
+        here = len(self.past)
+        if step == here or not 0 <= step < len(self.labels()):
+            return None
+        for _ in range(abs(step - here)):
+            (self.undo if step < here else self.redo)()
         return self.current

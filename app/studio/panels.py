@@ -133,6 +133,23 @@ def log_panel(state: StudioState) -> None:
     imgui.end_child()
 
 
+def history_panel(state: StudioState) -> None:
+    """Every edit, oldest first: click one to go back (or forward) to it; later ones stay until a new edit."""
+    labels = state.history.labels()
+    if not labels:
+        imgui.text_disabled("no edits yet")
+        return
+    here = len(state.history.past)
+    for i, label in enumerate(labels):
+        if i > here:
+            imgui.push_style_color(imgui.Col_.text, imgui.get_style().color_(imgui.Col_.text_disabled))
+        clicked = imgui.selectable(f"{i + 1:3d}  {label}###step{i}", i == here)[0]  # the id: its place only
+        if i > here:
+            imgui.pop_style_color()
+        if clicked and i != here:
+            state.go_to(i)
+
+
 def status_bar(state: StudioState) -> None:
     imgui.text(f"{imgui.get_io().framerate:5.1f} FPS")
     imgui.same_line()

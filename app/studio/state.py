@@ -139,7 +139,7 @@ class StudioState:
 
     def commit(self, request: Request, why: str) -> None:
         """One undo step (unless nothing changed) and a run; a repeated request is answered by the cache."""
-        pushed = self.history.push(request)
+        pushed = self.history.push(request, why)
         self.worker.submit_run(request)
         self.say(why)
         if pushed:
@@ -151,6 +151,10 @@ class StudioState:
 
     def redo(self) -> bool:
         return self._step(self.history.redo(), "redo")
+
+    def go_to(self, step: int) -> bool:
+        """Jump to a step of the history (the History panel's click): one run, however many steps."""
+        return self._step(self.history.go(step), "history")
 
     def _step(self, request: Request | None, what: str) -> bool:
         if request is None:

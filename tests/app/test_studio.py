@@ -143,6 +143,13 @@ def test_undo_and_redo_restore_requests_and_results_bit_identically(driven):
     assert u["history"] == 3  # run, resample paths, drag; the stroke is the current request
 
 
+def test_the_history_panel_lists_every_edit_and_jumps_to_any(driven):
+    h = driven[0]["history_panel"]
+    assert len(h["labels"]) == 4 and h["labels"][0].startswith("run") and "painted" in h["labels"][-1], h["labels"]
+    assert h["first_is_run"] and h["back_to_painted"]
+    assert Path(h["capture"]).stat().st_size > 0
+
+
 def test_session_reopens_identically_and_bad_files_change_nothing(driven):
     report, loaded = driven
     s = report["session_check"]
@@ -153,6 +160,13 @@ def test_session_reopens_identically_and_bad_files_change_nothing(driven):
         assert s[f"{why}_line"].count(". ") == 0 and "nothing was changed" in s[f"{why}_line"], s[f"{why}_line"]
     assert "version 99" in s["version_line"]
     assert Path(s["autosave"]).exists() and json.loads(Path(s["autosave"]).read_text())["version"] == 1
+
+
+def test_painted_masks_go_out_to_files_and_come_back(driven):
+    m = driven[0]["masks"]
+    assert m["exported"] and [Path(f).name for f in m["files"]] == ["stroke.avoid.npy"]
+    assert not m["wrong_imported"] and "floor grid" in m["wrong_line"] and m["wrong_line"].count(". ") == 0
+    assert m["imported"] and m["same_as_painted"]
 
 
 def test_export_writes_three_formats_and_screenshot_button(driven):
@@ -367,6 +381,26 @@ def _edit(ctx, studio, out: Path, report: dict, wait_idle, snapshot) -> None:
     u["paths_redo"], u["recomputed_redo"] = snapshot(studio)[1], list(state.run.result.recomputed)
     u["history"] = len(state.history.past)
 
+    # --- the History panel: click the first step, then the last (the painted one) again -------------------
+    from imgui_bundle import hello_imgui
+
+    h = report["history_panel"] = {"labels": state.history.labels()}
+    hello_imgui.get_runner_params().docking_params.focus_dockable_window("History")
+    ctx.yield_(2)
+    ctx.set_ref("History")
+    generation = state.generation
+    ctx.item_click("**/###step0")
+    wait_idle(ctx, studio, generation)
+    h["first_is_run"] = len(state.history.past) == 0 and request_key(state.run.request) == request_key(
+        state.history.current)
+    h["capture"] = str(out.with_name("history.png"))
+    testing.capture(ctx, h["capture"])
+    generation = state.generation
+    ctx.item_click(f"**/###step{len(h['labels']) - 1}")
+    wait_idle(ctx, studio, generation)
+    h["back_to_painted"] = state.committed is painted
+    hello_imgui.get_runner_params().docking_params.focus_dockable_window("Log")
+
     # --- session: save; corrupt and newer files are refused with the state unchanged ------------------
     files = studio.files
     report["session"] = str(out.with_name("session.json"))
@@ -386,6 +420,20 @@ def _edit(ctx, studio, out: Path, report: dict, wait_idle, snapshot) -> None:
     files.autosave = out.with_name("autosave.json")
     files.do_autosave()
     s["autosave"] = str(files.autosave)
+
+    # --- the painted mask out to a file, cleared, and back in; a mask of another grid refused ------------
+    from app.studio.history import with_constraints
+
+    m = report["masks"] = {"exported": files.export_masks(out.with_name("stroke"))}
+    m["files"] = sorted(str(f) for f in out.parent.glob("stroke.*.npy"))
+    generation = state.generation
+    state.commit(with_constraints(painted, ()), "cleared")
+    wrong = out.with_name("wrong.avoid.npy")
+    np.save(wrong, np.ones((3, 3), bool))
+    m["wrong_imported"], m["wrong_line"] = files.import_mask(wrong), state.log[-1]
+    m["imported"] = files.import_mask(out.with_name("stroke.avoid.npy"))
+    m["same_as_painted"] = request_key(state.committed) == request_key(painted)
+    wait_idle(ctx, studio, generation)
 
     # --- export the chosen motion and take a window screenshot -----------------------------------------
     e = report["export"] = {}
