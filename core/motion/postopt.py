@@ -37,6 +37,7 @@ from core.motion.encoding import PoseAnchor
 from core.scene.sdf_grid import SDFGrid
 
 PUSH_EVERY = 2  # every 2nd scoring vertex (~600) finds what the body is inside of
+FURNITURE_PROBE = (0.15, 0.3, 0.45)  # m above the floor: inside something here, the pelvis is over furniture
 
 
 @dataclass(frozen=True)
@@ -98,9 +99,6 @@ def nearest_on_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
     q = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]  # (N, K-1, 2)
     best = np.linalg.norm(points[:, None] - q, axis=-1).argmin(1)
     return q[np.arange(len(points)), best]
-
-
-FURNITURE_PROBE = (0.15, 0.3, 0.45)  # m above the floor: inside something here, the pelvis is over furniture
 
 
 def _over_furniture(sdf: SDFGrid, xy: np.ndarray) -> np.ndarray:
