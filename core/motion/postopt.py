@@ -5,7 +5,7 @@ and a hand or knee may graze furniture. In order:
 0. corridor: where the pelvis strays more than `corridor` from the planned path (the network
    may swing a get-up or a turn wide, through the wall the path went round), it is pulled back,
    smoothly; the path was planned where a person fits, so near it the body is clear of the scene.
-   A body over the furniture it gets up from or sits down on is left where it is;
+   A body over the furniture it gets up from or sits down on, or clear of everything, is left be;
 1. penetration push-out: a smooth per-frame pelvis offset, found by Gauss-Newton on the scene SDF at
    the body's scoring vertices, that lifts or moves the body out of what it is inside of and lowers a
    body that floats above everything onto its support (nobody in these motions jumps: some part of
@@ -15,7 +15,9 @@ and a hand or knee may graze furniture. In order:
    After planting, a second push-out (the same, from the planted pose) takes out what the re-solved
    legs put into the scene.
 3. anchor match: the differences to the anchors' poses at the first and last frames are faded in
-   over a few frames, so both ends equal the anchors exactly.
+   over a few frames, so both ends equal the anchors exactly (the last match over fewer frames than
+   the first: the legs the IK re-solved must not be bent back towards the anchor's far into the
+   motion, where that lifted both feet off the floor).
 """
 
 from __future__ import annotations
@@ -43,9 +45,11 @@ FURNITURE_PROBE = (0.15, 0.3, 0.45)  # m above the floor: inside something here,
 @dataclass(frozen=True)
 class PostOptConfig:
     blend: int = 24  # frames over which an end correction fades out (the network already ends near the anchors)
+    final_blend: int = 8  # the same for the last match, after the IK (module doc, 3.)
     corridor: float = 0.15  # m the pelvis may stray from the planned path (walkable cells clear 0.22 m)
     corridor_smooth: float = 6.0  # frames: the sigma of the pull-back's smoothing
     corridor_passes: int = 4  # smoothing flattens a pull's peak: a few passes take out what is left
+    corridor_clear: float = 0.3  # m: a pelvis this far from everything may stray as it likes
     push_steps: int = 8  # Gauss-Newton iterations of the push-out
     push_margin: float = 0.005  # m: vertices deeper than this inside the scene are pushed out
     push_weight: float = 1e3  # per penetrating vertex
@@ -111,7 +115,8 @@ def _over_furniture(sdf: SDFGrid, xy: np.ndarray) -> np.ndarray:
 
 def keep_to_path(motion: Motion, path: np.ndarray, sdf: SDFGrid | None, cfg: PostOptConfig) -> Motion:
     """Pull the pelvis back to within cfg.corridor of the (K, 2) planned path, joined to both ends,
-    except over furniture."""
+    where it is near the scene (a pelvis clear of everything by cfg.corridor_clear harms nothing where
+    it is) and not over furniture."""
     trans = motion.trans.astype(np.float64).copy()
     polyline = np.concatenate([trans[:1, :2], np.asarray(path, float).reshape(-1, 2), trans[-1:, :2]])
     for _ in range(cfg.corridor_passes):
@@ -119,7 +124,9 @@ def keep_to_path(motion: Motion, path: np.ndarray, sdf: SDFGrid | None, cfg: Pos
         dist = np.linalg.norm(off, axis=1, keepdims=True)
         excess = np.maximum(dist - cfg.corridor, 0.0)
         if sdf is not None:
-            excess[_over_furniture(sdf, trans[:, :2])] = 0.0
+            with torch.no_grad():
+                clear = sdf(torch.from_numpy(trans).float()).numpy() > cfg.corridor_clear
+            excess[_over_furniture(sdf, trans[:, :2]) | clear] = 0.0
         if excess.max() < 1e-3:
             break
         pull = gaussian_filter1d(-off / np.maximum(dist, 1e-9) * excess, cfg.corridor_smooth, axis=0, mode="nearest")
@@ -325,5 +332,5 @@ def postoptimise(motion: Motion, sdf: SDFGrid | None, start: PoseAnchor | None, 
     out = plant_feet(out, cfg)
     if sdf is not None and cfg.repush:
         out = push_out(out, sdf, cfg)
-    return match_ends(out, start, end, cfg.blend)
+    return match_ends(out, start, end, cfg.final_blend)
 
