@@ -71,6 +71,11 @@ def masks_of(constraints: tuple[Constraint, ...], shape: tuple[int, int]) -> dic
     return {m: union(shape, constraints, m) for m in MODES}
 
 
+def constraints_of(masks: dict[str, np.ndarray]) -> tuple[Constraint, ...]:
+    """One constraint per mode that has cells (the inverse of masks_of)."""
+    return tuple(Constraint(m.copy(), mode) for mode, m in masks.items() if m.any())
+
+
 @dataclass
 class AnchorDrag:
     index: int
@@ -183,7 +188,7 @@ class Editor:
         """Commit what the press began (a drag shorter than CLICK_PX selects the anchor instead)."""
         if self.paint.masks is not None:
             p = self.paint
-            constraints = tuple(Constraint(m.copy(), mode) for mode, m in p.masks.items() if m.any())
+            constraints = constraints_of(p.masks)
             cells = {mode: int(m.sum()) for mode, m in p.masks.items()}
             p.masks, p.last = None, None
             p.revision += 1

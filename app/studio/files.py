@@ -19,12 +19,12 @@ from imgui_bundle import imgui
 
 from app.studio import session as sessions
 from app.studio.browser import FileBrowser
+from app.studio.editing import constraints_of, masks_of
 from app.studio.history import with_constraints
 from app.studio.state import StudioState
 from app.studio.viewport import OrbitCamera, Viewport
 from core.errors import UserError
 from core.export.writer import FORMATS, ExportResult, export_motion
-from core.planning.constraints import MODES, Constraint, union
 from core.planning.mask_files import load_mask, save_masks
 from core.scene.scene import Scene
 
@@ -180,8 +180,7 @@ class Files:
         except UserError as e:
             self.state.say(str(e))
             return False
-        every = (*r.constraints, added)
-        merged = tuple(Constraint(union(shape, every, m), m) for m in MODES if union(shape, every, m).any())
+        merged = constraints_of(masks_of((*r.constraints, added), shape))
         self.state.commit(with_constraints(r, merged), f"imported {int(added.mask.sum())} {added.mode} cells from "
                                                        f"{path}; re-planning paths")
         return True
@@ -270,12 +269,9 @@ class Files:
             elif self.dialog == "scene":
                 keep = keep and not self._scene_fields()
             elif self.dialog == "masks_in":
-                picked = self.masks.show("mask")
-                chosen = picked or (Path(self.masks.path) if Path(self.masks.path).is_file() else None)
-                imgui.begin_disabled(chosen is None)
-                clicked = imgui.button("Import")
-                imgui.end_disabled()
-                if (clicked or picked is not None) and self.import_mask(chosen):
+                chosen = _confirmed(self.masks, self.masks.show("mask"), "Import",
+                                    "add its cells to the painted ones (*.block.npy blocks, any other avoids)")
+                if chosen is not None and self.import_mask(chosen):
                     keep = False
             elif self.dialog == "masks_out":
                 _, self.mask_stem = imgui.input_text("name", self.mask_stem)
@@ -309,13 +305,10 @@ class Files:
             _tip(tip)
             imgui.same_line()
         imgui.new_line()
-        chosen = picked or (Path(self.scenes.path) if Path(self.scenes.path).is_file() else None)
-        imgui.begin_disabled(chosen is None)
-        clicked = imgui.button("Open")
-        imgui.end_disabled()
-        _tip("load the mesh and run the pipeline's actions in it (the current scene's edits and history go)")
-        imgui.same_line()
-        if clicked or picked is not None:
+        chosen = _confirmed(self.scenes, picked, "Open",
+                            "load the mesh and run the pipeline's actions in it (the current scene's edits and "
+                            "history go)")
+        if chosen is not None:
             self.open_scene(chosen, self.scene_up, self.scene_units)
             return True
         return False
@@ -339,6 +332,18 @@ class Files:
                 self.dialog = None
         imgui.end_disabled()
         _tip("npz: AMASS-style SMPL-X keys; bvh: skeleton animation; glb: skinned body")
+
+
+def _confirmed(browser: FileBrowser, picked: Path | None, button: str, tip: str) -> Path | None:
+    """A browser's confirm button (enabled once its field names a file): the file picked in the browser
+    or confirmed with the button, else None."""
+    chosen = picked or (Path(browser.path) if Path(browser.path).is_file() else None)
+    imgui.begin_disabled(chosen is None)
+    clicked = imgui.button(button)
+    imgui.end_disabled()
+    _tip(tip)
+    imgui.same_line()
+    return chosen if clicked or picked is not None else None
 
 
 def _tip(text: str) -> None:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import astuple, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields
 from typing import Literal, Protocol
 
 import torch
@@ -25,12 +25,12 @@ class Phenotype:
     proportions: float = 0.5
 
     def __post_init__(self) -> None:
-        for name, value in zip(("gender", "age", "muscle", "weight", "height", "proportions"), astuple(self)):
+        for name, value in self.as_dict().items():
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"phenotype {name}={value} is outside [0, 1]")
 
     def as_dict(self) -> dict[str, float]:
-        return dict(zip(("gender", "age", "muscle", "weight", "height", "proportions"), astuple(self)))
+        return asdict(self)
 
     def as_meta(self) -> dict:
         """How a motion or export names the body it was made for."""
