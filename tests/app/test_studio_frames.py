@@ -23,11 +23,11 @@ TIMEOUT = 120
 SETTLE_FRAMES = 5  # frames after the result arrived: its upload to the GPU happens in one of them
 IDLE_FRAMES = 20  # the baseline: frames with the worker idle, just before the click
 # Issue 8 asks for UI frames < 50 ms during a resample. Measured 2026-12-16 (Mesa llvmpipe, 2 CPU cores, 1280x720),
-# since the viewport draws only when its picture changes (Viewport.render(if_changed=True)): frames with the worker
-# idle median 42-47 ms (129.6 ms when it drew every frame, same run); while the worker resamples the anchors,
-# median 47-52 ms, 90th percentile 57-69 ms, max 92-97 ms (the worker takes one of the two cores llvmpipe renders
-# on); the frame the result arrives in uploads and draws it: 120-160 ms. So the 50 ms
-# bound holds for the median, not for every frame. The bound below catches the UI thread blocking on the worker
+# since the viewport draws only when its picture changes (Viewport.render(if_changed=True)): idle frames median
+# 43-54 ms here (a scripted session: 41.6 ms, against 129.6 ms drawing every frame); while the worker resamples
+# the anchors median 47-52 ms, 90th percentile 69-79 ms, max 92-97 ms (the worker takes one of the two cores
+# llvmpipe renders on); the frame the result arrives in uploads and draws it: 134-154 ms. So the 50 ms bound
+# holds for the median, not for every frame. The bound below catches the UI thread blocking on the worker
 # (a stage run on the UI thread takes ~1 s) with room for a busier machine than this one.
 ISSUE_TARGET_S = 0.050
 BUSY_FRAME_BOUND_S = 0.300
