@@ -14,9 +14,13 @@ from core.anchors.optimise import OptimiseConfig, optimise_rigid
 from core.anchors.placement import PlacementScene, PosedBody, nan_best, score_pose, settle_height
 from core.anchors.pose_cvae import PoseCVAE
 from core.anchors.refiner import PlaceRefiner, refine
+from core.body.anny_body import anny_body
+from core.body.clearance import clear_limbs
 from core.body.model import Phenotype
+from core.body.rotations import rotation_z
 from core.anchors.sampling import Choice, SamplingConfig, choose, top_candidates
 from core.data.actions import ACTION_TABLE, ACTIONS
+from core.data.static_poses import canonical_pose
 from core.errors import UserError
 from core.scene import labels as L
 
@@ -56,6 +60,23 @@ def polish(ps: PlacementScene, body: PosedBody, choice: Choice, config: Optimise
     return replace(choice, xy=o.xy[0].astype(float), yaw=float(o.yaw[0]), z=float(o.z[0]))
 
 
+def bend_out(ps: PlacementScene, body: PosedBody, choice: Choice) -> PosedBody:
+    """`body` with the limbs it has inside the scene where `choice` puts it bent out (core.body.clearance),
+    resting as it did: same support, pelvis height and contact vertices."""
+    rot = np.array(body.pose.rotations, np.float64)
+    world = rot.copy()
+    world[0] = rotation_z(torch.tensor(choice.yaw, dtype=torch.float64)).numpy() @ rot[0]
+    trans = np.array([[choice.xy[0], choice.xy[1], body.support_height + body.pose.pelvis_height + choice.z]])
+    bent = clear_limbs(trans, world[None], body.phenotype, ps.sdf, np.array([body.support_height == 0.0]))[0]
+    if np.array_equal(bent, world):
+        return body
+    rot[1:] = bent[1:]
+    pose = replace(body.pose, rotations=rot)
+    with torch.no_grad():
+        v = anny_body().forward(canonical_pose(pose), body.phenotype, topology="scoring").vertices[0].numpy()
+    return replace(body, vertices=v, pose=pose)
+
+
 def place_anchors(ps: PlacementScene, actions: list[str], model: PoseCVAE, seed: int,
                   tries: int = POSE_TRIES, config: SamplingConfig = SamplingConfig(),
                   refiner: PlaceRefiner | None = None, optimise: OptimiseConfig | None = None,
@@ -87,6 +108,8 @@ def place_anchors(ps: PlacementScene, actions: list[str], model: PoseCVAE, seed:
         if optimise is not None:
             choice = polish(ps, body, choice, optimise)
         choice = replace(choice, z=settle_height(ps, body, choice.xy, choice.yaw, choice.z))
+        if optimise is not None:
+            body = bend_out(ps, body, choice)
         out.append(PlacedAnchor(choice, body, tuple(top_candidates(placements, action, chosen, config, ghosts))))
         chosen.append(choice)
     return out

@@ -17,6 +17,7 @@ import os
 from dataclasses import astuple
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from core.body.model import BodyOutput, Phenotype, Pose, Topology
@@ -38,6 +39,7 @@ BONE_MAP: dict[str, tuple[str, ...]] = {
         ("shoulder", "upperarm01"), ("elbow", "lowerarm01"), ("wrist", "wrist"))},
     "left_foot": tuple(f"{t}.L" for t in _TOES), "right_foot": tuple(f"{t}.R" for t in _TOES),
 }
+ARM_BONES = ("upperarm", "lowerarm", "wrist", "metacarpal", "finger")
 # Segments whose rest direction differs between Anny's A-pose and SMPL's T-pose: (bone, child, T-pose dir).
 _ARM_SEGMENTS = tuple(
     (f"{b}.{s}", f"{c}.{s}", sign)
@@ -137,6 +139,14 @@ class AnnyBody:
             deltas[:, bone_i, :3, :3] = left @ world[:, joint_i] @ o[joint_i]
         deltas[:, 0, :3, 3] = pose.trans.to(torch.float32)
         return deltas
+
+    @functools.lru_cache(maxsize=4)
+    def arm_vertices(self, topology: Topology = "scoring") -> np.ndarray:
+        """(V,) True where a vertex moves mostly with an arm's bones (upper arm to fingertips)."""
+        model = _anny_model(TOPOLOGIES[topology])
+        main = model.vertex_bone_indices.gather(1, model.vertex_bone_weights.argmax(1, keepdim=True))[:, 0]
+        labels = list(model.bone_labels)
+        return np.array([labels[b].startswith(ARM_BONES) for b in main.tolist()])
 
     def faces(self, topology: Topology = "display") -> torch.Tensor:
         """(F, 3) triangles of a topology's mesh."""

@@ -62,14 +62,29 @@ class Leg:
 _FWD = np.array([0.0, 0.0, 1.0])  # SMPL body forward
 
 
+def swing(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) the smallest rotations taking unit directions a (N, 3) onto b (N, 3)."""
+    axis = np.cross(a, b)
+    sin, cos = np.linalg.norm(axis, axis=-1), np.sum(a * b, axis=-1)
+    k = axis / np.maximum(sin, _EPS)[:, None]
+    kx = np.zeros((len(a), 3, 3))
+    kx[:, 0, 1], kx[:, 0, 2], kx[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    kx -= np.swapaxes(kx, -1, -2)
+    return np.eye(3) + sin[:, None, None] * kx + (1 - cos)[:, None, None] * (kx @ kx)
+
+
 def leg_ik(leg: Leg, root: np.ndarray, trans: np.ndarray, ankle: np.ndarray, foot: np.ndarray,
-           forward: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+           forward: np.ndarray, keep: tuple[np.ndarray, np.ndarray] | None = None
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Local rotations (hip, knee, ankle), each (N, 3, 3), for world targets.
 
     root: (N,3,3) pelvis global rotation (the hip's parent); trans: (N,3) pelvis position;
     ankle: (N,3) ankle target; foot: (N,3,3) desired global rotation of the ankle joint;
     forward: (N,3) world direction the knee points to. Unreachable targets are approached as
-    closely as the leg allows (fully stretched towards them).
+    closely as the leg allows (fully stretched towards them). With `keep` (the hip's and knee's
+    current local rotations), thigh and shin swing from where they are and keep their twist, so a
+    leg whose targets are where it already is comes back unchanged; without, both are built from rest
+    with the knee as a hinge.
     """
     l1, l2 = np.linalg.norm(leg.thigh), np.linalg.norm(leg.shin)
     hip = trans + root @ leg.hip_offset
@@ -80,17 +95,22 @@ def leg_ik(leg: Leg, root: np.ndarray, trans: np.ndarray, ankle: np.ndarray, foo
     cos_a = np.clip((l1 ** 2 + d ** 2 - l2 ** 2) / (2 * l1 * d), -1.0, 1.0)
     knee = hip + l1 * (cos_a[:, None] * d_hat + np.sqrt(1 - cos_a ** 2)[:, None] * bend)
     reach = hip + d[:, None] * d_hat  # the ankle where the leg can put it
+    thigh, shin = _unit(knee - hip), _unit(reach - knee)
+    root_t = np.swapaxes(root, -1, -2)
+    if keep is not None:
+        g_hip = root @ keep[0]
+        g_hip = swing(_unit(g_hip @ leg.thigh), thigh) @ g_hip
+        g_knee = g_hip @ keep[1]
+        g_knee = swing(_unit(g_knee @ leg.shin), shin) @ g_knee
+        return root_t @ g_hip, np.swapaxes(g_hip, -1, -2) @ g_knee, np.swapaxes(g_knee, -1, -2) @ foot
     # The knee's hinge axis (the body's left, at rest) is normal to the bend plane. Each segment's front
     # is its direction crossed with that axis: well defined even when a thigh points straight ahead
     # (sitting, squatting), where "forward minus its thigh component" would vanish and flip.
     hinge = _unit(np.cross(bend, d_hat))
-    root_t = np.swapaxes(root, -1, -2)
-    thigh = _unit(knee - hip)
     r_hip = align(leg.thigh, _FWD, (root_t @ thigh[..., None])[..., 0],
                   (root_t @ np.cross(thigh, hinge)[..., None])[..., 0])
     g_hip = root @ r_hip
     g_hip_t = np.swapaxes(g_hip, -1, -2)
-    shin = _unit(reach - knee)
     r_knee = align(leg.shin, _FWD, (g_hip_t @ shin[..., None])[..., 0],
                    (g_hip_t @ np.cross(shin, hinge)[..., None])[..., 0])
     g_knee = g_hip @ r_knee

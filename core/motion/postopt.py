@@ -7,17 +7,21 @@ and a hand or knee may graze furniture. In order:
    smoothly; the path was planned where a person fits, so near it the body is clear of the scene.
    A body over the furniture it gets up from or sits down on, or clear of everything, is left be;
 1. penetration push-out: a smooth per-frame pelvis offset, found by Gauss-Newton on the scene SDF at
-   the body's scoring vertices, that lifts or moves the body out of what it is inside of and lowers a
-   body that floats above everything onto its support (nobody in these motions jumps: some part of
-   a body always rests on the floor, a seat or a bed); a body is never lifted off what it was on;
+   the trunk's and legs' scoring vertices, that lifts or moves the body out of what it is inside of and
+   lowers a body that floats above everything onto its support (nobody in these motions jumps: some
+   part of a body always rests on the floor, a seat or a bed); a body is never lifted off what it was
+   on. The arms take no part: a hand on a table or in a wall does not carry or move a body;
 2. foot planting: while an ankle (or toe) is within reach of the floor, it is pinned where it
-   stands, and the leg is re-solved with the analytic leg IK (core.data.legik);
+   stands, and the leg is re-solved with the analytic leg IK (core.data.legik), swinging from where
+   it is; the end frames (the anchors) keep their legs, and the change eases in from them.
    After planting, a second push-out (the same, from the planted pose) takes out what the re-solved
    legs put into the scene.
 3. anchor match: the differences to the anchors' poses at the first and last frames are faded in
    over a few frames, so both ends equal the anchors exactly (the last match over fewer frames than
    the first: the legs the IK re-solved must not be bent back towards the anchor's far into the
    motion, where that lifted both feet off the floor).
+4. bend-out: a limb still inside the scene (an arm flung into a wall, a shin through a bed's side) is
+   bent out of it, joint by joint (core.body.clearance); the ends stay the anchors.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
 from core.body.anny_body import anny_body
+from core.body.clearance import ClearanceConfig, back_towards_body, clear_limbs, sdf_gradient
 from core.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from core.data.legik import Leg, flat_ankle_height, leg_ik
 from core.data.motion import Motion
@@ -38,7 +43,8 @@ from core.metrics.physical import CONTACT_TOLERANCE
 from core.motion.encoding import PoseAnchor
 from core.scene.sdf_grid import SDFGrid
 
-PUSH_EVERY = 2  # every 2nd scoring vertex (~600) finds what the body is inside of
+PUSH_EVERY = 2  # every 2nd trunk and leg vertex of the scoring mesh (~430) finds what the body is inside of
+STRAIGHT_KNEE = 0.01  # m off the hip-ankle line: a knee nearer it is straight, and bends towards the front
 FURNITURE_PROBE = (0.15, 0.3, 0.45)  # m above the floor: inside something here, the pelvis is over furniture
 
 
@@ -55,7 +61,7 @@ class PostOptConfig:
     push_weight: float = 1e3  # per penetrating vertex
     float_target: float = 0.005  # m: a floating body's lowest vertex is lowered to this height above its support
     float_tolerance: float = 0.02  # m: a body floating less than this is left alone
-    float_weight: float = 1e4  # per floating frame
+    float_weight: float = 1e5  # per floating frame
     push_rest: float = 1.0  # weights of the offset's size, frame-to-frame change and acceleration
     push_smooth: float = 100.0
     push_accel: float = 2000.0
@@ -68,6 +74,7 @@ class PostOptConfig:
     drift: float = 0.25  # m a low foot may glide before it is planted afresh
     clearance: float = CONTACT_TOLERANCE + 0.01  # m a swinging foot is lifted above its flat height
     stance_speed: float = 0.035  # m per frame: a low foot slower than this stands (a swinging one is faster)
+    limbs: ClearanceConfig = ClearanceConfig()
 
 
 def _fade(frames: int, blend: int) -> np.ndarray:
@@ -140,27 +147,6 @@ def _smoothing(n: int, cfg: PostOptConfig) -> np.ndarray:
     return cfg.push_rest * np.eye(n) + cfg.push_smooth * d1.T @ d1 + cfg.push_accel * d2.T @ d2
 
 
-def _sdf_gradient(sdf: SDFGrid, points: torch.Tensor, h: float) -> np.ndarray:
-    """(K, 3) central-difference gradient of the SDF at (K, 3) points, `h` either side."""
-    steps = torch.eye(3, dtype=points.dtype) * h
-    with torch.no_grad():
-        s = sdf(torch.stack([points[:, None] + steps, points[:, None] - steps]))  # (2, K, 3)
-    return ((s[0] - s[1]) / (2 * h)).double().numpy()
-
-
-def back_towards_body(gradient: np.ndarray, to_pelvis: np.ndarray, standing: np.ndarray) -> np.ndarray:
-    """(K, 3) SDF gradients at penetrating vertices, their horizontal part turned back towards the pelvis
-    (`to_pelvis`, (K, 2)) where it points away and the body stands on the floor (`standing`, (K,)).
-
-    A hand past the middle of a thin wall finds the wall's far face nearer, and its gradient points out
-    of the room; but a limb of a body on the floor went in from the body's side, so out is back towards
-    it. Not so over a bed: a sitter's dangling feet are outside its pelvis, and their gradient is right."""
-    away = ((gradient[:, :2] * to_pelvis).sum(1) < 0) & standing
-    out = gradient.copy()
-    out[away, :2] *= -1.0
-    return out
-
-
 def push_out(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
     """Shift the pelvis per frame (smoothly, ends fixed) until the body's vertices leave the scene, and
     lower a body that floats above everything onto its support.
@@ -172,7 +158,9 @@ def push_out(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
     banded solve per iteration."""
     with torch.no_grad():
         posed = anny_body().forward(motion.pose(), motion.phenotype, topology="scoring")
-        verts = posed.vertices.float()[:, ::PUSH_EVERY]
+        # The trunk and legs carry the body: a hand on a table, in a wall or propping it up in bed neither
+        # holds it up nor moves it (bend_out bends the arm out of what it is in instead).
+        verts = posed.vertices.float()[:, np.flatnonzero(~anny_body().arm_vertices())[::PUSH_EVERY]]
     n = len(motion)
     if n < 3:
         return motion
@@ -203,11 +191,11 @@ def push_out(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
             break  # out of everything, and no resting frame floats
         f_in, v_in = np.nonzero(active)
         # Central differences a voxel and a half wide: inside thin furniture the volume's own gradient is flat.
-        g = _sdf_gradient(sdf, verts[np.concatenate([f_in, rows]), np.concatenate([v_in, low])] +
-                          torch.from_numpy(d[np.concatenate([f_in, rows])]).float(), cfg.push_spacing)
-        g_in, g_low = g[:len(f_in)], g[len(f_in):] * floating[:, None]
-        g_in = back_towards_body(g_in, motion.trans[f_in, :2] - verts[f_in, v_in, :2].double().numpy(),
-                                 ~on_furniture[f_in])
+        g = sdf_gradient(sdf, verts[np.concatenate([f_in, rows]), np.concatenate([v_in, low])] +
+                         torch.from_numpy(d[np.concatenate([f_in, rows])]).float(), cfg.push_spacing)
+        to_pelvis = torch.from_numpy(motion.trans[f_in, :2]).float() - verts[f_in, v_in, :2]
+        g_in = back_towards_body(g[:len(f_in)], to_pelvis, torch.from_numpy(~on_furniture[f_in])).double().numpy()
+        g_low = g[len(f_in):].double().numpy() * floating[:, None]
         jtj = np.zeros((n, 3, 3))
         jtr = np.zeros((n, 3))
         np.add.at(jtj, f_in, cfg.push_weight * g_in[:, :, None] * g_in[:, None, :])
@@ -245,14 +233,16 @@ def _pins(points: np.ndarray, low: np.ndarray, cfg: PostOptConfig) -> tuple[np.n
     """Per-frame pinned xy of one foot joint and how strongly it is pinned (1 in stance, easing off).
 
     A run of low frames is cut wherever the joint has drifted `drift` from where the piece began, so a
-    foot the network lets glide is re-planted every few centimetres instead of being dragged back."""
+    foot the network lets glide is re-planted every few centimetres instead of being dragged back. A
+    piece that holds the first or last frame stays where the anchor there put the foot."""
     pin = points[:, :2].copy()
     weight = np.zeros(len(points))
     for a, b in _runs(low):
         first = a
         for f in range(a, b + 1):
             if f == b or np.linalg.norm(points[f, :2] - points[first, :2]) > cfg.drift:
-                pin[first:f] = np.median(points[first:f, :2], axis=0)
+                held = 0 if first == 0 else len(points) - 1 if f == len(points) else None
+                pin[first:f] = points[held, :2] if held is not None else np.median(points[first:f, :2], axis=0)
                 first = f
         if b - a > 2:  # soften the steps between pieces of one run
             kernel = np.ones(3) / 3
@@ -283,6 +273,23 @@ def _turn_towards(g: np.ndarray, local: np.ndarray, goal: np.ndarray, weight: np
     return Rotation.from_rotvec(rotvec).as_matrix() @ g
 
 
+@dataclass
+class _Foot:
+    """One foot's joints over the motion and where (and how firmly) its ankle and toe are pinned."""
+    leg: Leg
+    ankle: np.ndarray  # (N, 3)
+    toe: np.ndarray
+    g_ankle: np.ndarray  # (N, 3, 3) the ankle's global rotation
+    a_pin: np.ndarray  # (N, 2)
+    a_w: np.ndarray  # (N,)
+    t_pin: np.ndarray
+    t_w: np.ndarray
+
+    @property
+    def stands(self) -> np.ndarray:
+        return np.maximum(self.a_w, self.t_w)
+
+
 def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
     """Pin each foot while it is in stance and re-solve its leg."""
     skel = anny_body().skeleton(motion.phenotype)
@@ -291,31 +298,48 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
     trans = motion.trans.astype(np.float64)
     joints, glob = (x.numpy() for x in skel.forward_kinematics(torch.from_numpy(trans), torch.from_numpy(rot)))
     ankle_floor = flat_ankle_height(skel, anny_body().standing_pelvis_height(motion.phenotype))
+    feet = []
     for side in ("left", "right"):
         leg = Leg.of(skel, side)
-        ankle, toe, g_ankle = joints[:, leg.ankle], joints[:, leg.foot], glob[:, leg.ankle]
+        ankle, toe = joints[:, leg.ankle], joints[:, leg.foot]
         toe_floor = ankle_floor + (skel.offsets.double().numpy()[leg.foot][1])
         ankle_low = (ankle[:, 2] < ankle_floor + cfg.stance_height) & (_speed(ankle) < cfg.stance_speed)
         toe_low = (toe[:, 2] < toe_floor + cfg.stance_height) & (_speed(toe) < cfg.stance_speed)
-        a_pin, a_w = _pins(ankle, ankle_low, cfg)
-        t_pin, t_w = _pins(toe, toe_low, cfg)
+        feet.append(_Foot(leg, ankle, toe, glob[:, leg.ankle], *_pins(ankle, ankle_low, cfg),
+                          *_pins(toe, toe_low, cfg)))
+    forward = glob[:, 0, :, 2].copy()
+    forward[:, 2] = 0
+    forward /= np.maximum(np.linalg.norm(forward, axis=1, keepdims=True), 1e-9)
+    # The end frames are the anchors: their legs stay as they are, and the change eases in from them.
+    hold = np.maximum(_fade(len(trans), cfg.ease), _fade(len(trans), cfg.ease)[::-1])
+    for foot, other in ((feet[0], feet[1]), (feet[1], feet[0])):
+        leg, ankle, toe = foot.leg, foot.ankle, foot.toe
+        toe_floor = ankle_floor + (skel.offsets.double().numpy()[leg.foot][1])
         target = ankle.copy()
         # A rolling foot (toe down, heel up) keeps its toe where it is: the ankle moves with it.
-        roll = t_w * (1 - a_w)
-        from_toe = np.concatenate([t_pin, toe[:, 2:]], 1) - (g_ankle @ leg.toe)
+        roll = foot.t_w * (1 - foot.a_w)
+        from_toe = np.concatenate([foot.t_pin, toe[:, 2:]], 1) - (foot.g_ankle @ leg.toe)
         target[:, :2] += roll[:, None] * (from_toe[:, :2] - target[:, :2])
-        target[:, :2] += a_w[:, None] * (a_pin - target[:, :2])
+        target[:, :2] += foot.a_w[:, None] * (foot.a_pin - target[:, :2])
         target[:, 2] = np.maximum(target[:, 2], ankle_floor - 0.005)
-        # A foot that moves fast near the floor is swinging, not standing: lift it clear of the floor.
+        # A foot that moves fast near the floor is swinging, not standing: lift it clear of the floor, as
+        # far as the other foot stands (a body whose feet both glide stays on the floor, gliding).
         swing = np.maximum(np.maximum(ankle_floor - ankle[:, 2], toe_floor - toe[:, 2]) + cfg.clearance, 0.0)
-        swing *= (_speed(ankle) >= cfg.stance_speed) * (1 - np.maximum(a_w, t_w))
+        swing *= (_speed(ankle) >= cfg.stance_speed) * (1 - foot.stands) * other.stands
         target[:, 2] += np.convolve(swing, np.ones(5) / 5, mode="same")
         # A flat foot (both down) turns so its toe points at the toe's pin, keeping both joints still.
-        toe_goal = np.concatenate([t_pin, toe[:, 2:]], 1)
-        g_ankle = _turn_towards(g_ankle, leg.toe, toe_goal - target, a_w * t_w)
-        forward = glob[:, 0, :, 2].copy()
-        forward[:, 2] = 0
-        rot[:, leg.hip], rot[:, leg.knee], rot[:, leg.ankle] = leg_ik(leg, rot[:, 0], trans, target, g_ankle, forward)
+        toe_goal = np.concatenate([foot.t_pin, toe[:, 2:]], 1)
+        g_ankle = _turn_towards(foot.g_ankle, leg.toe, toe_goal - target, foot.a_w * foot.t_w * (1 - hold))
+        target += hold[:, None] * (ankle - target)
+        # The knee bends the way it did (a leg whose target stays put comes back as it was), straight legs
+        # towards the body's front.
+        line = joints[:, leg.ankle] - joints[:, leg.hip]
+        line /= np.maximum(np.linalg.norm(line, axis=1, keepdims=True), 1e-9)
+        knee = joints[:, leg.knee] - joints[:, leg.hip]
+        knee -= np.sum(knee * line, axis=1, keepdims=True) * line  # off the hip-ankle line
+        knee = np.where(np.linalg.norm(knee, axis=1, keepdims=True) > STRAIGHT_KNEE, knee, forward)
+        rot[:, leg.hip], rot[:, leg.knee], rot[:, leg.ankle] = leg_ik(leg, rot[:, 0], trans, target, g_ankle, knee,
+                                                                      keep=(rot[:, leg.hip], rot[:, leg.knee]))
     rotations = matrix_to_axis_angle(torch.from_numpy(rot)).numpy()
     return Motion(trans, rotations, motion.fps, motion.actions, motion.meta)
 
@@ -323,7 +347,7 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
 def postoptimise(motion: Motion, sdf: SDFGrid | None, start: PoseAnchor | None, end: PoseAnchor | None,
                  cfg: PostOptConfig = PostOptConfig(), path: np.ndarray | None = None) -> Motion:
     """The clean-up in order: the path corridor (when the planned path is given), push-out (when an
-    SDF is given), foot planting, exact ends."""
+    SDF is given), foot planting, exact ends, bend-out (with an SDF)."""
     out = match_ends(motion, start, end, cfg.blend)
     if path is not None:
         out = keep_to_path(out, path, sdf, cfg)
@@ -332,5 +356,19 @@ def postoptimise(motion: Motion, sdf: SDFGrid | None, start: PoseAnchor | None, 
     out = plant_feet(out, cfg)
     if sdf is not None and cfg.repush:
         out = push_out(out, sdf, cfg)
-    return match_ends(out, start, end, cfg.final_blend)
+    out = match_ends(out, start, end, cfg.final_blend)
+    return bend_out(out, sdf, start is not None, end is not None, cfg) if sdf is not None else out
+
+
+def bend_out(motion: Motion, sdf: SDFGrid, fix_first: bool, fix_last: bool, cfg: PostOptConfig) -> Motion:
+    """The limbs still inside the scene bent out of it (core.body.clearance); fixed ends stay as they are."""
+    fixed = np.zeros(len(motion), bool)
+    fixed[0], fixed[-1] = fix_first, fix_last
+    rot = axis_angle_to_matrix(torch.from_numpy(motion.rotations).float()).numpy()
+    standing = ~_over_furniture(sdf, motion.trans[:, :2].astype(np.float64))
+    bent = clear_limbs(motion.trans, rot, motion.phenotype, sdf, standing, fixed, cfg.limbs)
+    rotations = motion.rotations.copy()
+    changed = np.flatnonzero(np.abs(bent - rot).reshape(len(motion), -1).max(1) > 0)
+    rotations[changed] = matrix_to_axis_angle(torch.from_numpy(bent[changed]).double()).numpy()
+    return Motion(motion.trans, rotations, motion.fps, motion.actions, motion.meta)
 

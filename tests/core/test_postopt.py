@@ -95,9 +95,52 @@ def test_a_pelvis_that_strays_from_its_path_is_pulled_back(floor):
 def test_a_limb_past_the_middle_of_a_thin_wall_is_pushed_back_towards_its_body():
     """Beyond a thin wall's middle the SDF's gradient points out of the room, through the wall: for a body on the
     floor it is turned back towards the pelvis; over a bed (a sitter's feet outside its pelvis) it is kept."""
-    from core.motion.postopt import back_towards_body
+    from core.body.clearance import back_towards_body
 
-    g = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.2], [0.0, 1.0, 0.0]])
-    to_pelvis = np.array([[0.0, -0.4], [0.0, 0.4], [0.0, -0.4]])
-    out = back_towards_body(g, to_pelvis, np.array([True, True, False]))
-    assert np.allclose(out, [[0.0, -1.0, 0.0], [0.0, 1.0, 0.2], [0.0, 1.0, 0.0]])
+    g = torch.tensor([[0.0, 1.0, 0.0], [0.0, -1.0, 0.2], [0.0, 1.0, 0.0]])
+    to_pelvis = torch.tensor([[0.0, -0.4], [0.0, 0.4], [0.0, -0.4]])
+    out = back_towards_body(g, to_pelvis, torch.tensor([True, True, False]))
+    assert np.allclose(out.numpy(), [[0.0, -1.0, 0.0], [0.0, 1.0, 0.2], [0.0, 1.0, 0.0]])
+
+
+@pytest.fixture(scope="module")
+def wall() -> SDFGrid:
+    """The floor and a 20 cm wide, 20 cm thick wall beside a walk along x, where an outstretched left arm
+    passes into it."""
+    lo = np.array([-1.0, -1.0, -0.5])
+    shape = (51, 51, 76)
+    x, y, z = np.meshgrid(*(lo[i] + 0.04 * np.arange(shape[i]) for i in range(3)), indexing="ij")
+    q = np.stack([np.abs(x - 0.3) - 0.1, np.abs(y - 0.75) - 0.1], -1)  # box distance in the plane
+    box = np.linalg.norm(np.maximum(q, 0), axis=-1) + np.minimum(q.max(-1), 0)
+    return SDFGrid(torch.tensor(lo, dtype=torch.float32), 0.04, torch.from_numpy(np.minimum(z, box).astype(np.float32)))
+
+
+def test_an_arm_in_a_wall_is_bent_out_and_the_body_stays_where_it_walks(wall, floor):
+    """Moving the whole body sideways for a hand would drag it off its path: the arm bends instead, and the
+    frames the arm never touches are the ones a scene without the wall gives."""
+    m, start, end = _standing(np.zeros(FRAMES), "walk")  # the rest pose: arms straight out to the sides
+    before = scene_fit(m, wall, step=1)
+    assert before.max_sink > 0.05 and before.worst_non_collision < 1.0
+    out = postoptimise(m, wall, start, end)
+    free = postoptimise(m, floor, start, end)
+    after = scene_fit(out, wall, step=1)
+    assert after.max_sink < 0.03 and after.worst_non_collision >= 0.95 and after.max_float < 0.03
+    assert np.allclose(out.trans, free.trans, atol=1e-3)  # not pushed: only the arm moved
+    assert _ends_matched(out, start, end)
+    skel = anny_body().skeleton()
+    j_out, j_free = joints_of(out, skel), joints_of(free, skel)
+    legs = [1, 2, 4, 5, 7, 8, 10, 11]
+    assert np.abs(j_out[:, legs] - j_free[:, legs]).max() < 0.01  # the legs walk as they did
+    touched = np.flatnonzero(before.clearance < -0.025)
+    untouched = np.setdiff1d(np.arange(FRAMES), np.arange(touched.min() - 10, touched.max() + 11))
+    assert len(untouched) and np.array_equal(out.rotations[untouched], free.rotations[untouched])
+
+
+def test_the_legs_of_the_anchor_frames_are_left_as_the_anchors_have_them(floor):
+    from core.motion.postopt import PostOptConfig, plant_feet
+
+    m, _, _ = _standing(np.zeros(FRAMES), "walk")
+    m.rotations[:, 4] = [0.3, 0.0, 0.0]  # knees bent: the IK's hinge convention need not give them back
+    m.rotations[:, 5] = [0.3, 0.0, 0.0]
+    out = plant_feet(m, PostOptConfig())
+    assert np.allclose(out.rotations[[0, -1]], m.rotations[[0, -1]], atol=1e-6)

@@ -1,0 +1,134 @@
+"""Bending a posed body's limbs out of the scene it is inside of.
+
+Moving the whole body (the post-optimisation's pelvis offset, an anchor's placement) cannot take out
+an arm flung into a wall or a shin through a bed's side without pushing the rest of the body off what
+it rests on. Here each joint gets a small rotation residual instead, found by gradient descent through
+the skinned scoring mesh: vertices deeper than a margin in the scene are pulled out along the scene's
+distance gradient, while the residual is kept small (the spine stiffer than the limbs), smooth from
+frame to frame, and a foot that stands on something keeps its place.
+
+Only frames with a vertex deeper than `trigger` change, with a few frames either side so the bend
+eases in and out; frames marked fixed (a motion's anchor ends) never change.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import torch
+from scipy.ndimage import binary_dilation
+
+from core.body.anny_body import anny_body
+from core.body.model import Phenotype, Pose
+from core.body.rotations import axis_angle_to_matrix
+from core.body.skeleton import INDEX
+
+SDF = Callable[[torch.Tensor], torch.Tensor]
+# The joints that bend: the limbs and the head. Bending the spine instead would lift half the body off
+# what it rests on.
+LIMBS = ("neck", "head") + tuple(f"{side}_{j}" for side in ("left", "right")
+                                 for j in ("hip", "knee", "ankle", "foot", "collar", "shoulder", "elbow", "wrist"))
+FEET = ("left_ankle", "right_ankle", "left_foot", "right_foot")
+
+
+@dataclass(frozen=True)
+class ClearanceConfig:
+    trigger: float = 0.025  # m: a frame with a vertex this deep inside the scene is bent out
+    margin: float = 0.012  # m: ... until no vertex is deeper than this
+    spread: int = 8  # frames either side of a triggering frame that bend with it
+    steps: int = 40  # Adam steps, at least
+    max_steps: int = 160  # ... and more while a frame is still deeper than `trigger`
+    lr: float = 0.02  # rad per step
+    depth: float = 1e4  # per m^2 of a vertex's depth beyond the margin
+    rest: float = 1.0  # per rad^2 of a joint's residual
+    smooth: float = 200.0  # per rad^2 of the residual's second difference between frames
+    pin: float = 1e3  # per m^2 a standing foot joint moves
+    pin_reach: float = 0.06  # m: a foot joint this close to the scene stands on it
+    spacing: float = 0.06  # m: half-width of the SDF's central differences (a voxel and a half)
+
+
+def sdf_gradient(sdf: SDF, points: torch.Tensor, h: float) -> torch.Tensor:
+    """(..., 3) central-difference gradient of the SDF at (..., 3) points, `h` either side.
+
+    Wider than the volume's own trilinear gradient, which is flat inside thin furniture."""
+    steps = torch.eye(3, dtype=points.dtype) * h
+    with torch.no_grad():
+        s = sdf(torch.stack([points[..., None, :] + steps, points[..., None, :] - steps]))  # (2, ..., 3)
+    return (s[0] - s[1]) / (2 * h)
+
+
+def back_towards_body(gradient: torch.Tensor, to_pelvis: torch.Tensor, standing: torch.Tensor) -> torch.Tensor:
+    """(..., 3) SDF gradients at vertices, their horizontal part turned back towards the pelvis
+    (`to_pelvis`, (..., 2)) where it points away and the body stands on the floor (`standing`, (...)).
+
+    A hand past the middle of a thin wall finds the wall's far face nearer, and its gradient points out
+    of the room; but a limb of a body on the floor went in from the body's side, so out is back towards
+    it. Not so over a bed: a sitter's dangling feet are outside its pelvis, and their gradient is right."""
+    away = ((gradient[..., :2] * to_pelvis).sum(-1) < 0) & standing
+    return torch.cat([torch.where(away[..., None], -gradient[..., :2], gradient[..., :2]), gradient[..., 2:]], -1)
+
+
+def _vertices(trans: torch.Tensor, rot: torch.Tensor, phenotype: Phenotype) -> tuple[torch.Tensor, torch.Tensor]:
+    out = anny_body().forward(Pose(trans, rot), phenotype, topology="scoring")
+    return out.vertices, out.joints
+
+
+def clear_limbs(trans: np.ndarray, rotations: np.ndarray, phenotype: Phenotype, sdf: SDF,
+                standing: np.ndarray, fixed: np.ndarray | None = None,
+                cfg: ClearanceConfig = ClearanceConfig()) -> np.ndarray:
+    """(F, 22, 3, 3) rotations with the limbs bent out of the scene.
+
+    trans (F, 3) and rotations (F, 22, 3, 3) pose the body (the root is never changed); `standing`
+    (F,) marks frames whose body stands on the floor (see back_towards_body); `fixed` (F,) frames keep
+    their pose exactly."""
+    fixed = np.zeros(len(trans), bool) if fixed is None else fixed
+    t = torch.from_numpy(np.asarray(trans, np.float32))
+    base = torch.from_numpy(np.asarray(rotations, np.float32))
+    with torch.no_grad():
+        depth = -sdf(_vertices(t, base, phenotype)[0]).amin(1)
+    bad = (depth.numpy() > cfg.trigger) & ~fixed
+    out = np.asarray(rotations).copy()
+    if bad.any():
+        frames = np.flatnonzero(binary_dilation(bad, iterations=cfg.spread) & ~fixed)
+        out[frames] = _bend(t[frames], base[frames], frames, len(trans), phenotype, sdf,
+                            torch.from_numpy(standing[frames])[:, None], cfg).numpy()
+    return out
+
+
+def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: int, phenotype: Phenotype,
+          sdf: SDF, on_floor: torch.Tensor, cfg: ClearanceConfig) -> torch.Tensor:
+    """(W, 22, 3, 3) the W `frames` (of `total`) posed by trans, base with their LIMBS bent out."""
+    limbs, feet = torch.tensor([INDEX[j] for j in LIMBS]), [INDEX[j] for j in FEET]
+    with torch.no_grad():
+        feet0 = _vertices(trans, base, phenotype)[1][:, feet]
+        pinned = (sdf(feet0) < cfg.pin_reach).float()[..., None]
+    residual = torch.zeros(len(frames), len(LIMBS), 3, requires_grad=True)
+    opt = torch.optim.Adam([residual], lr=cfg.lr)
+    for step in range(cfg.max_steps):
+        v, joints = _vertices(trans, _bent(base, limbs, residual), phenotype)
+        with torch.no_grad():
+            s = sdf(v)
+            if step >= cfg.steps and -s.min() < cfg.trigger:
+                break
+            g = back_towards_body(sdf_gradient(sdf, v, cfg.spacing), trans[:, None, :2] - v[..., :2], on_floor)
+        # The SDF linearised at this step's vertices, so its gradient is the wide one above.
+        inside = torch.relu(-(s + ((v - v.detach()) * g).sum(-1)) - cfg.margin)
+        # Frames outside the window have no residual: the bend eases in from and out to them.
+        full = torch.zeros(total, len(LIMBS), 3).index_put((torch.from_numpy(frames),), residual)
+        accel = full[2:] - 2 * full[1:-1] + full[:-2]
+        loss = (cfg.depth * inside.square().sum() + cfg.rest * residual.square().sum()
+                + cfg.smooth * accel.square().sum() + cfg.pin * (pinned * (joints[:, feet] - feet0).square()).sum())
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    with torch.no_grad():
+        return _bent(base, limbs, residual)
+
+
+def _bent(base: torch.Tensor, joints: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
+    """(F, 22, 3, 3) `base` with each of `joints` turned by its (F, J, 3) axis-angle residual."""
+    rot = base.clone()
+    rot[:, joints] = axis_angle_to_matrix(residual) @ base[:, joints]
+    return rot
