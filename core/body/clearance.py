@@ -39,7 +39,8 @@ class ClearanceConfig:
     margin: float = 0.012  # m: ... until no vertex is deeper than this
     spread: int = 8  # frames either side of a triggering frame that bend with it
     steps: int = 40  # Adam steps, at least
-    max_steps: int = 160  # ... and more while a frame is still deeper than `trigger`
+    max_steps: int = 160  # ... and more while a frame is still deeper than `trigger` and it comes out
+    patience: int = 10  # steps the deepest vertex may come out less than a millimetre before giving up
     lr: float = 0.02  # rad per step
     depth: float = 1e4  # per m^2 of a vertex's depth beyond the margin
     rest: float = 1.0  # per rad^2 of a joint's residual
@@ -106,15 +107,19 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
         pinned = (sdf(feet0) < cfg.pin_reach).float()[..., None]
     residual = torch.zeros(len(frames), len(LIMBS), 3, requires_grad=True)
     opt = torch.optim.Adam([residual], lr=cfg.lr)
+    deepest, since = np.inf, 0
     for step in range(cfg.max_steps):
         v, joints = _vertices(trans, _bent(base, limbs, residual), phenotype)
         with torch.no_grad():
             s = sdf(v)
-            if step >= cfg.steps and -s.min() < cfg.trigger:
+            depth = -float(s.min())
+            deepest, since = (depth, step) if depth < deepest - 1e-3 else (deepest, since)
+            if step >= cfg.steps and (depth < cfg.trigger or step - since > cfg.patience):
                 break
-            g = back_towards_body(sdf_gradient(sdf, v, cfg.spacing), trans[:, None, :2] - v[..., :2], on_floor)
+            f, i = torch.nonzero(s < -cfg.margin, as_tuple=True)  # only these pull (a hinge loss)
+            g = back_towards_body(sdf_gradient(sdf, v[f, i], cfg.spacing), trans[f, :2] - v[f, i, :2], on_floor[f, 0])
         # The SDF linearised at this step's vertices, so its gradient is the wide one above.
-        inside = torch.relu(-(s + ((v - v.detach()) * g).sum(-1)) - cfg.margin)
+        inside = torch.relu(-(s[f, i] + ((v[f, i] - v[f, i].detach()) * g).sum(-1)) - cfg.margin)
         # Frames outside the window have no residual: the bend eases in from and out to them.
         full = torch.zeros(total, len(LIMBS), 3).index_put((torch.from_numpy(frames),), residual)
         accel = full[2:] - 2 * full[1:-1] + full[:-2]
