@@ -20,7 +20,6 @@ import numpy as np
 
 from core.body.model import Phenotype
 from core.errors import UserError
-from core.export.writer import FORMATS, export_motion
 from core.fileio import write_atomically
 from core.metrics.scene_fit import SceneFit, scene_fit
 from core.pipeline import Pipeline, Progress, Request, StageSettings
@@ -28,7 +27,7 @@ from core.planning.constraints import Constraint
 from core.planning.mask_files import load_mask
 from core.scene.scene import Scene
 
-PREVIEWS = ("png", "gif")
+SYNTH_FORMATS = ("npz", "bvh", "glb", "png", "gif")  # the previews: a ghost-trail still and an animation
 
 
 @dataclass(frozen=True)
@@ -66,7 +65,7 @@ def _sample_request(base: Request, k: int, n_actions: int) -> Request:
 def synth(scene: Scene, actions: str, out_dir: str | Path, seed: int = 0, samples: int = 1, avoid: str | None = None,
           optimise: bool = False, progress: Callable[[Progress], None] | None = None,
           body: Phenotype = Phenotype()) -> SynthResult:
-    from app.render.motion_pictures import save_motion_picture
+    from app.exports import export_files
 
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
@@ -79,12 +78,7 @@ def synth(scene: Scene, actions: str, out_dir: str | Path, seed: int = 0, sample
     fits = [scene_fit(r.motion, pipeline.placement.sdf, step=1) for r in results]
     files: list[Path] = []
     for k, r in enumerate(results):
-        stem = f"motion_{k:02d}"
-        files += export_motion(r.motion, out_dir, stem, FORMATS).files.values()
-        for ext in PREVIEWS:
-            path = out_dir / f"{stem}.{ext}"
-            save_motion_picture(r.motion, path, scene=scene, kind="trail")
-            files.append(path)
+        files += export_files(r.motion, out_dir, f"motion_{k:02d}", SYNTH_FORMATS, scene)
     provenance = {
         "scene": scene.source or scene.name, "actions": list(base.actions), "seed": seed, "samples": samples,
         "avoid": avoid, "optimise": optimise, "body": body.as_meta(), "models": _models(), "version": _version(),

@@ -8,6 +8,7 @@ chunks (Anny is ~5x cheaper per frame in a batch of 32 than one at a time).
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import secrets
@@ -429,6 +430,7 @@ def _write_gif(frames: Iterator[np.ndarray], path: Path, fps: float) -> int:
     return len(images)
 
 
+@functools.cache  # the studio's Export dialog asks every frame
 def ffmpeg_available() -> bool:
     try:
         import imageio_ffmpeg

@@ -17,6 +17,8 @@ from pathlib import Path
 import numpy as np
 from imgui_bundle import imgui
 
+from app.exports import ALL, DESCRIPTIONS, PICTURES, export_files
+from app.render.motion_pictures import ffmpeg_available
 from app.studio import session as sessions
 from app.studio.browser import FileBrowser
 from app.studio.editing import constraints_of, masks_of
@@ -24,7 +26,6 @@ from app.studio.history import with_constraints
 from app.studio.state import StudioState
 from app.studio.viewport import OrbitCamera, Viewport
 from core.errors import UserError
-from core.export.writer import FORMATS, ExportResult, export_motion
 from core.planning.mask_files import load_mask, save_masks
 from core.scene.scene import Scene
 
@@ -62,7 +63,7 @@ class Files:
     session_path: str = "session.json"
     export_folder: str = "exports"
     export_stem: str = ""
-    formats: dict[str, bool] = field(default_factory=lambda: {f: True for f in FORMATS})
+    formats: dict[str, bool] = field(default_factory=lambda: {f: f not in PICTURES for f in ALL})
     autosave: Path | None = None  # None: scripted runs and tests that did not ask for one
     pending_screenshot: Path | None = None
     pending_view: dict | None = None  # a loaded session's camera, applied once the viewport exists
@@ -140,18 +141,20 @@ class Files:
         self.state.commit(s.request, f"opened session {path}")
         self.pending_view = s.view
 
-    def export(self, folder: str | Path, stem: str, formats: tuple[str, ...] = FORMATS) -> bool:
-        """Write the chosen motion in the background; the Log says which files (or why not)."""
+    def export(self, folder: str | Path, stem: str, formats: tuple[str, ...] = ("npz", "bvh", "glb")) -> bool:
+        """Write the chosen motion in the background (pictures rendered offline with the scene); the Log
+        says which files (or why not)."""
         run = self.state.run
         if run is None:
             self.state.say("nothing to export yet: run the pipeline first")
             return False
         motion = run.result.motion
 
-        def done(got: ExportResult) -> str:
-            return "exported " + ", ".join(str(p) for p in got.files.values())
+        def done(files: list[Path]) -> str:
+            return "exported " + ", ".join(str(p) for p in files)
 
-        self.state.later(self._pool.submit(export_motion, motion, folder, stem, formats), done, "export")
+        self.state.later(self._pool.submit(export_files, motion, folder, stem, formats, self.state.scene), done,
+                         "export")
         self.state.say(f"exporting {len(motion)} frames as {', '.join(formats)} to {folder}")
         return True
 
@@ -320,9 +323,14 @@ class Files:
             self.export_stem = f"{self.state.scene.name}_{'-'.join(self.state.run.request.actions)}"
         imgui.set_next_item_width(imgui.get_font_size() * 24)
         _, self.export_stem = imgui.input_text("name", self.export_stem)
-        _tip("files are folder/name.npz, .bvh, .glb")
-        for f in FORMATS:
-            _, self.formats[f] = imgui.checkbox(f, self.formats[f])
+        _tip("files are folder/name.npz, .bvh, .glb, .png, .gif, .mp4")
+        for f in ALL:
+            usable = f != "mp4" or ffmpeg_available()
+            imgui.begin_disabled(not usable)
+            _, on = imgui.checkbox(f, self.formats[f] and usable)
+            imgui.end_disabled()
+            self.formats[f] = on and usable
+            _tip(DESCRIPTIONS[f] if usable else "writing .mp4 needs the imageio-ffmpeg package")
             imgui.same_line()
         imgui.new_line()
         chosen = tuple(f for f, on in self.formats.items() if on)
@@ -331,7 +339,7 @@ class Files:
             if self.export(self.export_folder, self.export_stem, chosen):
                 self.dialog = None
         imgui.end_disabled()
-        _tip("npz: AMASS-style SMPL-X keys; bvh: skeleton animation; glb: skinned body")
+        _tip("pictures and videos are rendered frame by frame with the scene, not captured from the screen")
 
 
 def _confirmed(browser: FileBrowser, picked: Path | None, button: str, tip: str) -> Path | None:

@@ -9,6 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from core.body.model import Phenotype
 from core.pipeline import STAGES, AnchorEdit, Request, StageSettings
 from core.planning.constraints import Constraint
 
@@ -22,11 +23,12 @@ def request_key(r: Request) -> tuple:
 
 
 def revised(prev: Request | None, actions: tuple[str, ...], seeds: dict[str, int],
-            samples: dict[str, int]) -> Request:
+            samples: dict[str, int], body: Phenotype = Phenotype()) -> Request:
     """The request after the Pipeline panel's fields changed: edits and choices that refer to anchors
-    which no longer exist (other actions, new anchor samples) go; choices beyond K are clamped."""
+    which no longer exist (other actions, new anchor samples) go; choices beyond K are clamped. A new
+    body shape keeps the moves (the moved anchors re-seat on the new body)."""
     if prev is None:
-        return Request(actions, *(StageSettings(seeds[k], samples[k]) for k in STAGES))
+        return Request(actions, *(StageSettings(seeds[k], samples[k]) for k in STAGES), body=body)
     same_actions = prev.actions == actions
     new_anchors = not same_actions or (seeds["anchors"], samples["anchors"]) != (prev.anchors.seed,
                                                                                  prev.anchors.samples)
@@ -36,7 +38,7 @@ def revised(prev: Request | None, actions: tuple[str, ...], seeds: dict[str, int
         choice = tuple(min(c, samples[k] - 1) for c in old.choice) if same_actions else ()
         stages.append(StageSettings(seeds[k], samples[k], choice))
     return replace(prev, actions=actions, anchors=stages[0], paths=stages[1], motion=stages[2],
-                   edits=() if new_anchors else prev.edits)
+                   edits=() if new_anchors else prev.edits, body=body)
 
 
 def with_anchor_edit(r: Request, index: int, xy: tuple[float, float], yaw: float) -> Request:

@@ -6,6 +6,7 @@ from imgui_bundle import imgui
 
 from app.studio.state import MAX_SAMPLES, StudioState
 from core.anchors.stage import parse_actions
+from core.body.model import Phenotype
 from core.data.motion import FPS
 from core.errors import UserError
 from core.pipeline import STAGES
@@ -57,6 +58,7 @@ def pipeline_panel(state: StudioState) -> None:
             _tip(f"new {stage} seed; only {stage} and what follows are recomputed")
             imgui.pop_id()
         imgui.end_table()
+    body_shape(state)
     imgui.separator()
     imgui.begin_disabled(not names)
     if imgui.button("Run"):
@@ -96,6 +98,32 @@ def pipeline_panel(state: StudioState) -> None:
     wanted = state.show_heatmap and (state.heatmap is None or state.heatmap.action != state.heatmap_action)
     if (changed or picked) and wanted:
         state.ask_heatmap()
+
+
+BODY_HELP = {
+    "gender": "0 female, 1 male", "age": "0 newborn, 0.5 young adult, 1 old", "muscle": "0 little, 1 much",
+    "weight": "0 light, 1 heavy", "height": "0 short, 1 tall", "proportions": "0 small limbs, 1 long limbs",
+}
+
+
+def body_shape(state: StudioState) -> None:
+    """Anny's phenotype sliders: a new shape is committed when a slider is let go (one undo step)."""
+    if not imgui.collapsing_header("Body shape"):
+        return
+    values = (state.body_draft or state.body).as_dict()
+    released = False
+    for name, value in values.items():
+        imgui.set_next_item_width(imgui.get_font_size() * 12)
+        _, values[name] = imgui.slider_float(name, value, 0.0, 1.0, "%.2f")
+        _tip(f"{BODY_HELP[name]}; every stage runs again on the new body when you let go")
+        released |= imgui.is_item_deactivated_after_edit()
+    if imgui.button("Default body"):
+        values, released = Phenotype().as_dict(), True
+    _tip("Anny's average young adult (every control 0.5)")
+    draft = Phenotype(**values)
+    state.body_draft = None if released or draft == state.body else draft  # shown while dragged
+    if released:
+        state.set_body(draft)
 
 
 def timeline_panel(state: StudioState) -> None:

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from core.body.model import Phenotype
 from core.errors import UserError
 from core.fileio import write_atomically
 from core.pipeline import STAGES, AnchorEdit, Request, StageSettings
@@ -25,7 +26,8 @@ from core.scene.builtin import BUILTINS
 from core.scene.scene import Scene
 
 FORMAT = "scenemotion-session"
-VERSION = 1
+VERSION = 2  # 2 added the body shape; a version-1 file is the default body
+READS = (1, 2)
 FLAGS = ("refine_anchors", "optimise_anchors", "refine_paths", "optimise_motion")
 
 
@@ -59,6 +61,7 @@ def to_json(session: Session) -> str:
                              "bits": base64.b64encode(np.packbits(np.asarray(c.mask, bool)).tobytes()).decode()}
                             for c in r.constraints],
             **{f: getattr(r, f) for f in FLAGS},
+            "body": r.body.as_dict(),
         },
         "view": session.view,
     }
@@ -91,9 +94,10 @@ def from_json(text: str, where: str = "the session") -> Session:
         raise UserError(f"{where} is not a scenemotion session (not valid JSON); nothing was changed.") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise UserError(f"{where} is not a scenemotion session file; nothing was changed.")
-    if data.get("version") != VERSION:
-        raise UserError(f"{where} is a version {data.get('version')!r} session and this studio reads version "
-                        f"{VERSION}: open it with the scenemotion that wrote it; nothing was changed.")
+    if data.get("version") not in READS:
+        raise UserError(f"{where} is a version {data.get('version')!r} session and this studio reads versions "
+                        f"{' and '.join(map(str, READS))}: open it with the scenemotion that wrote it; "
+                        "nothing was changed.")
     try:
         r = data["request"]
         stages = [StageSettings(int(r[k]["seed"]), int(r[k]["samples"]), tuple(int(c) for c in r[k]["choice"]))
@@ -101,8 +105,9 @@ def from_json(text: str, where: str = "the session") -> Session:
         edits = tuple(AnchorEdit(int(e["index"]), (float(e["xy"][0]), float(e["xy"][1])), float(e["yaw"]))
                       for e in r["edits"])
         constraints = tuple(Constraint(_mask(c), str(c["mode"])) for c in r["constraints"])
+        body = Phenotype(**{str(k): float(v) for k, v in r.get("body", {}).items()})
         request = Request(tuple(str(a) for a in r["actions"]), *stages, edits=edits, constraints=constraints,
-                          **{f: bool(r[f]) for f in FLAGS})
+                          **{f: bool(r[f]) for f in FLAGS}, body=body)
         scene, view = str(data["scene"]), dict(data.get("view") or {})
     except UserError as e:
         raise UserError(f"{where} is damaged ({e}); nothing was changed.") from None

@@ -18,6 +18,7 @@ import numpy as np
 from app.studio.history import History, revised
 from app.studio.worker import Failure, HeatmapDelivery, RunDelivery, Worker
 from core.anchors.stage import parse_actions
+from core.body.model import Phenotype
 from core.data.motion import FPS
 from core.errors import UserError
 from core.pipeline import STAGES, Request, StageSettings
@@ -92,6 +93,8 @@ class StudioState:
     actions: str = "sit,stand"
     seeds: dict[str, int] = field(default_factory=lambda: {s: 0 for s in STAGES})
     samples: dict[str, int] = field(default_factory=lambda: {s: 3 for s in STAGES})
+    body: Phenotype = Phenotype()  # the body shape every stage poses
+    body_draft: Phenotype | None = None  # the Body shape sliders while one is dragged
     run: RunDelivery | None = None
     heatmap: HeatmapDelivery | None = None
     show_heatmap: bool = False
@@ -125,17 +128,29 @@ class StudioState:
     def request(self) -> Request:
         """The request the panels describe (a UserError when the action text does not parse); the
         committed request's edits, masks and choices carry over where they still apply."""
-        return revised(self.committed, tuple(parse_actions(self.actions)), self.seeds, self.samples)
+        return revised(self.committed, tuple(parse_actions(self.actions)), self.seeds, self.samples, self.body)
 
-    def submit(self, why: str) -> bool:
+    def submit(self, why: str, label: str | None = None) -> bool:
+        """Commit what the panels describe; `label` names the edit in the Log and History instead of the
+        actions and seeds."""
         try:
             request = self.request()
         except UserError as e:
             self.say(f"not run: {e}")
             return False
-        self.commit(request, f"{why}: {','.join(request.actions)}, seeds "
+        self.commit(request, label or f"{why}: {','.join(request.actions)}, seeds "
                     + ", ".join(f"{k} {self.seeds[k]}" for k in STAGES))
         return True
+
+    def set_body(self, body: Phenotype) -> bool:
+        """A new body shape: every stage runs again on it (one undo step); the heatmap follows."""
+        changed = [f"{k} {v:.2f}" for k, v in body.as_dict().items() if v != self.body.as_dict()[k]]
+        if not changed:
+            return False
+        self.body = body
+        if self.heatmap is not None:
+            self.ask_heatmap()
+        return self.submit("body", "body shape: " + ", ".join(changed))
 
     def commit(self, request: Request, why: str) -> None:
         """One undo step (unless nothing changed) and a run; a repeated request is answered by the cache."""
@@ -174,6 +189,7 @@ class StudioState:
         for k in STAGES:
             s: StageSettings = getattr(r, k)
             self.seeds[k], self.samples[k] = s.seed, s.samples
+        self.body, self.body_draft = r.body, None
 
     def later(self, future: Future, done: Callable[[object], str], what: str) -> None:
         """Log `done(result)` when a background job (an export) finishes, or its error."""
@@ -185,7 +201,7 @@ class StudioState:
         return self.submit(f"resample {stage}")
 
     def ask_heatmap(self) -> None:
-        self.worker.submit_heatmap(self.heatmap_action, self.seeds["anchors"])
+        self.worker.submit_heatmap(self.heatmap_action, self.seeds["anchors"], self.body)
 
     def replace_scene(self, scene: Scene) -> None:
         """Show another scene: a pipeline of its own, and none of the old scene's results, edits or

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from core.body.model import Phenotype
 from core.errors import UserError
 from core.data.static_poses import canonical_pose
 from core.export.skin import SkinBinding, anny_skin_binding, linear_blend_skinning, placed_skin, skinning_matrices
@@ -125,7 +126,7 @@ class Worker:
         self._cancel = threading.Event()
         self._wake = threading.Condition()
         self._run: Request | None = None
-        self._heatmap: tuple[str, int] | None = None
+        self._heatmap: tuple[str, int, Phenotype] | None = None
         self._active = False
         self._out: list[RunDelivery | HeatmapDelivery | Failure] = []
         self._stop = False
@@ -143,9 +144,9 @@ class Worker:
             self._cancel.set()  # the run in progress (if any) is now stale
             self._wake.notify()
 
-    def submit_heatmap(self, action: str, seed: int) -> None:
+    def submit_heatmap(self, action: str, seed: int, body: Phenotype = Phenotype()) -> None:
         with self._wake:
-            self._heatmap = (action, seed)
+            self._heatmap = (action, seed, body)
             self._wake.notify()
 
     def cancel(self) -> None:
@@ -214,10 +215,10 @@ class Worker:
         return RunDelivery(request, result, anchors, anchor_skins, _ghosts(request, result, ghost_binding), skin,
                            binding, ghost_binding)
 
-    def _do_heatmap(self, action: str, seed: int) -> HeatmapDelivery:
+    def _do_heatmap(self, action: str, seed: int, body: Phenotype) -> HeatmapDelivery:
         from core.anchors.stage import validity_heatmap
 
         self.progress = Progress("heatmap", 0, 1, action)
         p = self.pipeline
-        values = validity_heatmap(p.placement, action, p.models.pose, seed, HEATMAP_POSES)
+        values = validity_heatmap(p.placement, action, p.models.pose, seed, HEATMAP_POSES, phenotype=body)
         return HeatmapDelivery(action, seed, values, p.placement.grid)

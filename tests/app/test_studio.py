@@ -150,6 +150,14 @@ def test_the_history_panel_lists_every_edit_and_jumps_to_any(driven):
     assert Path(h["capture"]).stat().st_size > 0
 
 
+def test_a_body_shape_slider_runs_every_stage_on_that_body_and_the_session_keeps_it(driven):
+    report, loaded = driven
+    b = report["body"]
+    assert b["motion_height"] == pytest.approx(0.9) and all(h == pytest.approx(0.9) for h in b["anchor_heights"])
+    assert b["label"] == "body shape: height 0.90" and b["kept_masks"]
+    assert loaded["body"]["height"] == pytest.approx(0.9) and loaded["motion_body"] == loaded["body"]
+
+
 def test_session_reopens_identically_and_bad_files_change_nothing(driven):
     report, loaded = driven
     s = report["session_check"]
@@ -159,7 +167,7 @@ def test_session_reopens_identically_and_bad_files_change_nothing(driven):
         assert not s[f"{why}_opened"] and s[f"{why}_unchanged"]
         assert s[f"{why}_line"].count(". ") == 0 and "nothing was changed" in s[f"{why}_line"], s[f"{why}_line"]
     assert "version 99" in s["version_line"]
-    assert Path(s["autosave"]).exists() and json.loads(Path(s["autosave"]).read_text())["version"] == 1
+    assert Path(s["autosave"]).exists() and json.loads(Path(s["autosave"]).read_text())["version"] == 2
 
 
 def test_painted_masks_go_out_to_files_and_come_back(driven):
@@ -169,10 +177,15 @@ def test_painted_masks_go_out_to_files_and_come_back(driven):
     assert m["imported"] and m["same_as_painted"]
 
 
-def test_export_writes_three_formats_and_screenshot_button(driven):
+def test_export_writes_data_files_pictures_and_screenshot_button(driven):
     e = driven[0]["export"]
-    assert sorted(Path(f).suffix for f in e["files"]) == [".bvh", ".glb", ".npz"]
+    assert sorted(Path(f).suffix for f in e["files"]) == [".bvh", ".gif", ".glb", ".npz", ".png"]
     assert all(Path(f).stat().st_size > 1000 for f in e["files"])
+    # the pictures are rendered offline in the export thread, beside the window's own GL context
+    from PIL import Image
+
+    gif = Image.open(next(f for f in e["files"] if f.endswith(".gif")))
+    assert gif.n_frames > 30 and gif.size == (480, 360)
     shot = _image(e["screenshot"])
     assert shot.shape == (SIZE[1], SIZE[0], 3)
     assert _new_orange(shot, _image(driven[0]["paint"]["before_png"])) > 1200, "the screenshot misses the mask"
@@ -401,6 +414,19 @@ def _edit(ctx, studio, out: Path, report: dict, wait_idle, snapshot) -> None:
     h["back_to_painted"] = state.committed is painted
     hello_imgui.get_runner_params().docking_params.focus_dockable_window("Log")
 
+    # --- body shape: a slider let go runs every stage on that body, one undo step ----------------------
+    b = report["body"] = {}
+    ctx.set_ref("Pipeline")
+    ctx.item_open("**/Body shape")
+    generation = state.generation
+    ctx.item_input_value("**/height", 0.9)
+    wait_idle(ctx, studio, generation)
+    b["motion_height"] = state.run.result.motion.phenotype.height
+    b["anchor_heights"] = [a.body.phenotype.height for a in state.run.result.chosen_anchors]
+    b["label"] = state.history.labels()[-1]
+    b["kept_masks"] = len(state.committed.constraints) == len(painted.constraints)
+    painted = state.committed  # what the session steps below save and must leave unchanged
+
     # --- session: save; corrupt and newer files are refused with the state unchanged ------------------
     files = studio.files
     report["session"] = str(out.with_name("session.json"))
@@ -437,7 +463,7 @@ def _edit(ctx, studio, out: Path, report: dict, wait_idle, snapshot) -> None:
 
     # --- export the chosen motion and take a window screenshot -----------------------------------------
     e = report["export"] = {}
-    assert files.export(out.with_name("export"), "motion")
+    assert files.export(out.with_name("export"), "motion", ("npz", "bvh", "glb", "png", "gif"))
     for _ in range(20000):
         if not state.jobs:
             break
@@ -462,6 +488,8 @@ def _load(session: Path, out: Path) -> None:
         report["anchors"] = [[float(v) for v in (*a.choice.xy, a.choice.yaw, a.choice.z)] for a in r.chosen_anchors]
         report["paths"] = [[float(v) for v in p.points.ravel()] for alts in r.paths for p in alts]
         report["camera_yaw"] = studio.viewport.orbit.yaw
+        report["body"] = studio.state.body.as_dict()
+        report["motion_body"] = r.motion.phenotype.as_dict()
 
     run_studio(None, session=session, test_function=test)
     out.write_text(json.dumps(report))
