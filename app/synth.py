@@ -98,7 +98,8 @@ def synth(scene: Scene, actions: str, out_dir: str | Path, seed: int = 0, sample
 def _fit_record(fit: SceneFit) -> dict:
     return {"frames_scored": len(fit.non_collision), "worst_non_collision": round(fit.worst_non_collision, 4),
             "mean_non_collision": round(float(fit.non_collision.mean()), 4),
-            "max_sink_m": round(fit.max_sink, 4), "max_float_m": round(fit.max_float, 4)}
+            "max_sink_m": round(fit.max_sink, 4), "max_float_m": round(fit.max_float, 4),
+            "frames_inside": int(fit.inside.sum()), "frames_floating": int(fit.floating.sum())}
 
 
 def _models() -> dict:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 from imgui_bundle import imgui
 
 from app.studio.state import MAX_SAMPLES, StudioState
@@ -135,6 +136,9 @@ def timeline_panel(state: StudioState) -> None:
     imgui.same_line()
     _, t.loop = imgui.checkbox("loop", t.loop)
     imgui.same_line()
+    _, t.trail = imgui.checkbox("trail", t.trail)
+    _tip("ghosts of the body's last second and a half, fading with age")
+    imgui.same_line()
     imgui.set_next_item_width(imgui.get_font_size() * 8)
     _, t.speed = imgui.slider_float("speed", t.speed, 0.25, 2.0, "%.2fx")
     imgui.same_line()
@@ -145,9 +149,57 @@ def timeline_panel(state: StudioState) -> None:
     _tip("scrub: drag to any frame")
     if moved:
         t.frame = float(f)
+    if state.run is not None:
+        frame_marks(state)
     if state.run is not None and state.run.result.motion.actions is not None:
         acts = state.run.result.motion.actions
         imgui.text(f"action at this frame: {acts[min(int(round(t.frame)), len(acts) - 1)]}")
+
+
+MARK_ROWS = {  # Timeline strip rows: what, colour (RGBA), what the tooltip says of a marked frame
+    "left foot": ((0.25, 0.65, 0.3, 1.0), "left foot on the floor"),
+    "right foot": ((0.15, 0.45, 0.75, 1.0), "right foot on the floor"),
+    "inside": ((0.85, 0.2, 0.15, 1.0), "inside the scene (non-collision < 0.95 or sunk > 3 cm)"),
+    "floating": ((0.95, 0.6, 0.1, 1.0), "floating > 3 cm above its support"),
+}
+MARK_ROW_PX = 6
+
+
+def frame_marks(state: StudioState) -> None:
+    """A strip under the scrubber, a row per MARK_ROWS entry: which frames have a foot down, and which the
+    scene fit misses (click or drag to scrub there)."""
+    marks, t = state.run.marks, state.timeline
+    frames = len(marks.inside)
+    corner = imgui.get_cursor_screen_pos()
+    x0, y0 = corner.x, corner.y
+    width = imgui.get_content_region_avail().x
+    height = MARK_ROW_PX * len(MARK_ROWS)
+    imgui.invisible_button("##marks", imgui.ImVec2(max(width, 1.0), height))
+    at = int(np.clip((imgui.get_mouse_pos().x - x0) / max(width, 1.0) * frames, 0, frames - 1))
+    if imgui.is_item_active():
+        t.frame = float(at)
+    draw = imgui.get_window_draw_list()
+    draw.add_rect_filled(imgui.ImVec2(x0, y0), imgui.ImVec2(x0 + width, y0 + height),
+                         imgui.get_color_u32(imgui.Col_.frame_bg))
+
+    def x(frame: float) -> float:
+        return x0 + width * frame / frames
+
+    for row, (name, (rgba, _)) in enumerate(MARK_ROWS.items()):
+        top = y0 + row * MARK_ROW_PX
+        for a, b in marks.spans[name]:
+            draw.add_rect_filled(imgui.ImVec2(x(a), top + 1), imgui.ImVec2(max(x(b), x(a) + 1), top + MARK_ROW_PX - 1),
+                                 imgui.get_color_u32(imgui.ImVec4(*rgba)))
+    playhead = x(t.frame + 0.5)
+    draw.add_line(imgui.ImVec2(playhead, y0), imgui.ImVec2(playhead, y0 + height),
+                  imgui.get_color_u32(imgui.Col_.text), 1.5)
+    if imgui.is_item_hovered():
+        rows = {"left foot": marks.contact[at, 0], "right foot": marks.contact[at, 1], "inside": marks.inside[at],
+                "floating": marks.floating[at]}
+        said = [MARK_ROWS[k][1] for k, on in rows.items() if on]
+        imgui.set_tooltip(f"frame {at} ({at / FPS:.2f} s): " + ("; ".join(said) or "no foot on the floor")
+                          + f"\nrows: {', '.join(MARK_ROWS)}; {int(marks.inside.sum())} frames inside, "
+                          f"{int(marks.floating.sum())} floating")
 
 
 def log_panel(state: StudioState) -> None:

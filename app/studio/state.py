@@ -74,6 +74,7 @@ class Timeline:
     playing: bool = False
     loop: bool = True
     speed: float = 1.0
+    trail: bool = False  # ghosts of past poses behind the body
 
     def advance(self, dt: float, frames: int) -> None:
         if not self.playing or frames < 2:

@@ -19,6 +19,7 @@ import numpy as np
 from imgui_bundle import imgui
 
 from app.render.camera import Camera
+from app.render.motion_pictures import trail_alphas
 from app.render.offscreen import draw_sequence
 from app.render.palette import viridis
 from app.render.path_pictures import ARROW_EVERY, arrowheads, path_colors
@@ -40,6 +41,7 @@ INVALID_COLOR = (0.85, 0.15, 0.15)  # an anchor an edit put where its pose does 
 HEATMAP_ABOVE_CUT = 0.05  # the heatmap floats above the wall cut so no furniture hides a seat's cells
 MASK_Z = 0.02  # painted masks lie between the floor and the paths
 HOVER_RADIUS = 0.2  # m: how near a path the mouse must be for its tooltip
+TRAIL_BODIES, TRAIL_EVERY = 6, 8  # the Timeline's trail: a ghost every 8 frames over the last 1.6 s
 
 
 @dataclass
@@ -171,6 +173,7 @@ class Viewport:
         self.size = (0, 0)
         self.texture = self.depth = self.fbo = None
         self._frame_shown = -1
+        self._to_trail = np.eye(4, dtype=np.float32)  # display-mesh skinning -> the trail's coarse mesh
         # What the FBO holds: redrawing the same picture every UI frame is most of an idle frame on llvmpipe.
         self._structure = 0  # bumped by every register / removal, so a reused id() never passes for the old item
         self._drawn: tuple | None = None
@@ -180,7 +183,7 @@ class Viewport:
 
     def show_scene(self, scene, plain: bool = False) -> None:
         """Draw this scene (semantic colours, or `plain`) in place of the previous one and its results; frame it."""
-        for group in ("anchors", "ghosts", "paths", "body", "heatmap", "masks", "drag"):
+        for group in ("anchors", "ghosts", "paths", "body", "trail", "heatmap", "masks", "drag"):
             self.remove_group(group)
         self.register("scene", "scene", scene_mesh(self.ctx, scene, plain))
         self.bounds = np.asarray(scene.bounds, float)
@@ -233,6 +236,8 @@ class Viewport:
             f = int(np.clip(round(state.timeline.frame), 0, len(skin) - 1))
             if f != self._frame_shown:
                 self.items["body"].pose(skin[f])  # 22 matrices; the GPU skins the mesh
+                for k in range(1, TRAIL_BODIES + 1):  # the coarse mesh's bind pose is its own
+                    self.items[f"trail/{k}"].pose(skin[max(f - k * TRAIL_EVERY, 0)] @ self._to_trail)
                 self._frame_shown = f
 
     def _sync_edits(self, state: StudioState) -> None:
@@ -288,15 +293,22 @@ class Viewport:
                 self.register(f"arrows/{i}/{k}", "paths", MeshRenderable(self.ctx, verts, tris, rgba, flat=True),
                               ("path", i))
         self.register("body", "body", SkinnedBody(body, color=BODY_COLOR))
+        self._to_trail = (run.binding.bind @ np.linalg.inv(run.ghost_binding.bind)).astype(np.float32)
+        for k, alpha in zip(range(TRAIL_BODIES, 0, -1), trail_alphas(TRAIL_BODIES + 1)):
+            self.register(f"trail/{k}", "trail", SkinnedBody(ghost, color=(*BODY_COLOR, 0.6 * alpha)))
         self._frame_shown = -1
 
     def visible(self, state: StudioState) -> list:
         shown = {"scene": True, "anchors": state.show_anchors, "ghosts": state.show_ghosts,
                  "paths": state.show_paths, "body": state.show_body, "masks": True, "drag": True,
+                 "trail": state.show_body and state.timeline.trail,
                  "heatmap": state.show_heatmap and state.heatmap is not None
                  and state.heatmap.action == state.heatmap_action}
+        # A trail ghost older than the motion's first frame would stand on it: not drawn.
+        young = self._frame_shown // TRAIL_EVERY
         return [r for name, r in self.items.items()
-                if shown[self.groups[name]] and self.owners.get(name) not in state.hidden]
+                if shown[self.groups[name]] and self.owners.get(name) not in state.hidden
+                and not (name.startswith("trail/") and int(name[6:]) > young)]
 
     # --- rendering ---------------------------------------------------------------------------------
 

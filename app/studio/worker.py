@@ -14,6 +14,7 @@ import os
 import threading
 import traceback
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import torch
@@ -44,6 +45,37 @@ class Ghost:
 
 
 @dataclass(frozen=True)
+class FrameMarks:
+    """Per motion frame, what the Timeline marks: each foot's floor contact, and the scene fit's misses."""
+
+    contact: np.ndarray  # (T, 2) left, right foot (ankle or toe) on the floor
+    inside: np.ndarray  # (T,) colliding or sunk beyond core.metrics.scene_fit's bounds
+    floating: np.ndarray  # (T,) floating beyond them
+
+    @cached_property
+    def spans(self) -> dict[str, list[tuple[int, int]]]:
+        """[start, stop) runs of each row, so the Timeline draws a few rectangles, not one per frame."""
+        from core.motion.postopt import true_runs
+
+        rows = {"left foot": self.contact[:, 0], "right foot": self.contact[:, 1], "inside": self.inside,
+                "floating": self.floating}
+        return {k: true_runs(v) for k, v in rows.items()}
+
+
+def _frame_marks(result: Result, sdf) -> FrameMarks:
+    from core.body.anny_body import anny_body
+    from core.metrics.physical import grounded_heights, joints_of, low_feet
+    from core.metrics.scene_fit import scene_fit
+
+    motion = result.motion
+    skeleton = anny_body().skeleton(motion.phenotype)
+    low = low_feet(joints_of(motion, skeleton), grounded_heights(skeleton, anny_body().standing_pelvis_height(
+        motion.phenotype)))
+    fit = scene_fit(motion, sdf, step=1)
+    return FrameMarks(low[:, :2] | low[:, 2:], fit.inside, fit.floating)  # FOOT_JOINTS: ankles, then toes
+
+
+@dataclass(frozen=True)
 class RunDelivery:
     """A finished run with everything the viewport draws from it, ready to upload."""
 
@@ -55,6 +87,7 @@ class RunDelivery:
     skin: np.ndarray  # (T, 22, 4, 4) float32 skinning matrices of every motion frame
     binding: SkinBinding  # the display mesh in its bind pose, with its joints and weights
     ghost_binding: SkinBinding  # the GHOST_TOPOLOGY mesh's
+    marks: FrameMarks
 
 
 @dataclass(frozen=True)
@@ -212,8 +245,10 @@ class Worker:
         # Picking tests the body as drawn: the skinned mesh, not a second posing of it in Anny.
         anchors = [linear_blend_skinning(binding, s.astype(np.float64)) for s in anchor_skins]
         ghost_binding = anny_skin_binding(request.body, topology=GHOST_TOPOLOGY)
+        self.progress = Progress("scene fit", 0, 1, "every frame against the scene")
+        marks = _frame_marks(result, self.pipeline.placement.sdf)
         return RunDelivery(request, result, anchors, anchor_skins, _ghosts(request, result, ghost_binding), skin,
-                           binding, ghost_binding)
+                           binding, ghost_binding, marks)
 
     def _do_heatmap(self, action: str, seed: int, body: Phenotype) -> HeatmapDelivery:
         from core.anchors.stage import validity_heatmap

@@ -35,10 +35,15 @@ def grounded_heights(skeleton: Skeleton, pelvis_height: float) -> np.ndarray:
     return np.array([pelvis_height + off[list(chain[j.split("_")[1]])].sum(0)[1] for j in FOOT_JOINTS])
 
 
+def low_feet(joints: np.ndarray, grounded: np.ndarray, floor: float = 0.0) -> np.ndarray:
+    """(T, 4) whether each of FOOT_JOINTS is within CONTACT_TOLERANCE of its grounded height."""
+    return joints[:, [INDEX[j] for j in FOOT_JOINTS], 2] - floor < grounded[None] + CONTACT_TOLERANCE
+
+
 def foot_report(joints: np.ndarray, grounded: np.ndarray, floor: float = 0.0) -> FootReport:
     """Stance = a foot joint within CONTACT_TOLERANCE of its grounded height in two consecutive frames."""
     feet = joints[:, [INDEX[j] for j in FOOT_JOINTS]]  # (T, 4, 3)
-    low = feet[..., 2] - floor < grounded[None] + CONTACT_TOLERANCE
+    low = low_feet(joints, grounded, floor)
     stance = low[1:] & low[:-1]
     slide = np.linalg.norm(np.diff(feet[..., :2], axis=0), axis=-1)
     moved = slide[stance]

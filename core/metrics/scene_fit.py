@@ -21,6 +21,10 @@ from core.metrics.physical import CONTACT_TOLERANCE
 from core.scene.sdf_grid import SDFGrid
 
 
+FIT_BOUND = 0.03  # m a body may sink into or float above its support (issue 7's acceptance)
+NON_COLLISION_BOUND = 0.95  # share of its vertices a body must have out of the scene in every frame
+
+
 @dataclass(frozen=True)
 class SceneFit:
     non_collision: np.ndarray  # (F,) per tested frame
@@ -37,6 +41,16 @@ class SceneFit:
     @property
     def max_sink(self) -> float:
         return float(max(-self.clearance.min(), 0.0))
+
+    @property
+    def inside(self) -> np.ndarray:
+        """(F,) frames that collide or sink beyond the bounds."""
+        return (self.non_collision < NON_COLLISION_BOUND) | (self.clearance < -FIT_BOUND)
+
+    @property
+    def floating(self) -> np.ndarray:
+        """(F,) frames that float beyond the bound."""
+        return self.clearance > FIT_BOUND
 
 
 def scene_fit(motion: Motion, sdf: SDFGrid, step: int = 3, batch: int = 64) -> SceneFit:

@@ -223,7 +223,7 @@ def push_out(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
     return Motion(motion.trans + d, motion.rotations, motion.fps, motion.actions, motion.meta)
 
 
-def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
+def true_runs(flags: np.ndarray) -> list[tuple[int, int]]:
     """[start, stop) of each run of True."""
     edges = np.flatnonzero(np.diff(np.concatenate([[0], flags.astype(int), [0]])))
     return list(zip(edges[::2], edges[1::2]))
@@ -237,7 +237,7 @@ def _pins(points: np.ndarray, low: np.ndarray, cfg: PostOptConfig) -> tuple[np.n
     piece that holds the first or last frame stays where the anchor there put the foot."""
     pin = points[:, :2].copy()
     weight = np.zeros(len(points))
-    for a, b in _runs(low):
+    for a, b in true_runs(low):
         first = a
         for f in range(a, b + 1):
             if f == b or np.linalg.norm(points[f, :2] - points[first, :2]) > cfg.drift:

@@ -158,6 +158,10 @@ def test_a_body_shape_slider_runs_every_stage_on_that_body_and_the_session_keeps
     assert loaded["body"]["height"] == pytest.approx(0.9) and loaded["motion_body"] == loaded["body"]
 
 
+def test_the_trail_shows_past_poses_back_to_the_first_frame(driven):
+    assert driven[0]["trail"] == {"100": 6, "10": 1}
+
+
 def test_session_reopens_identically_and_bad_files_change_nothing(driven):
     report, loaded = driven
     s = report["session_check"]
@@ -426,6 +430,17 @@ def _edit(ctx, studio, out: Path, report: dict, wait_idle, snapshot) -> None:
     b["label"] = state.history.labels()[-1]
     b["kept_masks"] = len(state.committed.constraints) == len(painted.constraints)
     painted = state.committed  # what the session steps below save and must leave unchanged
+
+    # --- the Timeline's trail: ghosts of past poses, none older than the first frame ------------------
+    ctx.set_ref("Timeline")
+    ctx.item_check("**/trail")
+    trail = report["trail"] = {}
+    for frame in (100, 10):
+        state.timeline.frame = float(frame)
+        ctx.yield_(2)
+        shown = {id(r) for r in vp.visible(state)}
+        trail[frame] = sum(1 for n, r in vp.items.items() if n.startswith("trail/") and id(r) in shown)
+    ctx.item_uncheck("**/trail")
 
     # --- session: save; corrupt and newer files are refused with the state unchanged ------------------
     files = studio.files

@@ -31,6 +31,7 @@ def test_synth_writes_every_format_for_every_sample(synthesised):
     for m in prov["motions"]:  # every frame's fit is on record
         fit = m["scene_fit"]
         assert fit["frames_scored"] == m["frames"] and 0.0 <= fit["worst_non_collision"] <= 1.0
+        assert 0 <= fit["frames_inside"] + fit["frames_floating"] <= m["frames"]
         assert fit["max_sink_m"] >= 0.0 and fit["max_float_m"] >= 0.0
 
 

@@ -20,7 +20,8 @@ def viewport():
     ctx = create_offscreen_context()
     state = SimpleNamespace(scene=resolve_scene("studio"), cut_height=1.2, cut_walls=True, plain_scene=False,
                             show_anchors=True, show_ghosts=True, show_paths=True, show_body=True,
-                            show_heatmap=False, heatmap_action="sit", heatmap=None, hidden=set())
+                            show_heatmap=False, heatmap_action="sit", heatmap=None, hidden=set(),
+                            timeline=SimpleNamespace(trail=False))
     vp = Viewport(ctx, state)
     yield vp, state
     vp.release()

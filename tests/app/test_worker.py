@@ -48,6 +48,12 @@ def test_a_delivery_is_matrices_for_every_body(worker):
     exact = placed_vertices(c.body, c.choice.xy, c.choice.yaw, c.choice.z)
     assert np.abs(d.anchor_vertices[0].mean(0) - exact.mean(0)).max() < 0.02
     assert GHOST_TOPOLOGY == "scoring"
+    # The Timeline's marks: per frame, each foot's contact and the scene fit, with their runs.
+    m, frames = d.marks, len(d.result.motion)
+    assert m.contact.shape == (frames, 2) and m.inside.shape == m.floating.shape == (frames,)
+    assert m.contact.any(1).mean() > 0.5  # sitting, getting up and standing: mostly a foot down
+    assert all(m.contact[a:b, 0].all() and (b == frames or not m.contact[b, 0]) for a, b in m.spans["left foot"])
+    assert sum(b - a for a, b in m.spans["inside"]) == m.inside.sum()
 
 
 def test_cancel_stops_the_run_and_delivers_nothing(worker):
