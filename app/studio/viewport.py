@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import moderngl
 import numpy as np
-from imgui_bundle import imgui
+from imgui_bundle import imgui, imguizmo
 
 from app.render.camera import Camera
 from app.render.motion_pictures import trail_alphas
@@ -41,6 +41,8 @@ INVALID_COLOR = (0.85, 0.15, 0.15)  # an anchor an edit put where its pose does 
 HEATMAP_ABOVE_CUT = 0.05  # the heatmap floats above the wall cut so no furniture hides a seat's cells
 MASK_Z = 0.02  # painted masks lie between the floor and the paths
 HOVER_RADIUS = 0.2  # m: how near a path the mouse must be for its tooltip
+VIEW_CUBE_PX = 100  # ImGuizmo's view cube, in the image's top-right corner
+HALF_TURN = np.diag([-1.0, -1.0, 1.0, 1.0])  # about the view axis
 TRAIL_BODIES, TRAIL_EVERY = 6, 8  # the Timeline's trail: a ghost every 8 frames over the last 1.6 s
 
 
@@ -97,6 +99,14 @@ class OrbitCamera:
         self.ortho_height = float(np.clip(self.ortho_height * factor, 0.3, 80.0))
         if toward is not None:
             self.target = self.target + (1.0 - factor) * (np.asarray(toward, float) - self.target)
+
+    def look_from(self, back: np.ndarray) -> None:
+        """Orbit to where the camera sees the target from direction `back` (target -> eye), the floor
+        staying level (Z up)."""
+        back = np.asarray(back, float) / max(float(np.linalg.norm(back)), 1e-9)
+        self.pitch = float(np.clip(math.asin(float(np.clip(back[2], -1.0, 1.0))), math.radians(-5), TOP_PITCH))
+        if math.hypot(back[0], back[1]) > 1e-6:  # looking straight down keeps the heading it had
+            self.yaw = math.atan2(back[1], back[0])
 
     def focus(self, lo: np.ndarray, hi: np.ndarray, aspect: float) -> None:
         """Look at the box lo..hi from the current direction, filling about two thirds of the view."""
@@ -361,14 +371,42 @@ class Viewport:
         self.canvas = (origin.x, origin.y, w, h)
         # GL images are bottom-up: flip v.
         imgui.image(imgui.ImTextureRef(self.texture.glo), imgui.ImVec2(w, h), imgui.ImVec2(0, 1), imgui.ImVec2(1, 0))
+        # Before the canvas button: ImGuizmo takes a press only while no item is active.
+        self._view_cube()
         imgui.set_cursor_screen_pos(origin)
         flags = (imgui.ButtonFlags_.mouse_button_left | imgui.ButtonFlags_.mouse_button_right
                  | imgui.ButtonFlags_.mouse_button_middle)
         imgui.invisible_button("viewport_canvas", imgui.ImVec2(w, h), flags)
-        self._mouse(state, h)
-        self._hover_tooltip(state)
+        if not self._on_view_cube():
+            self._mouse(state, h)
+            self._hover_tooltip(state)
         self._legend(state, origin, w, h)
         self._brush_outline(state)
+
+    def _cube_corner(self) -> imgui.ImVec2:
+        x0, y0, w, _ = self.canvas
+        return imgui.ImVec2(x0 + w - VIEW_CUBE_PX, y0)
+
+    def _on_view_cube(self) -> bool:
+        """Whether the mouse is over the view cube (or dragging it), which then gets the clicks."""
+        m, c = imgui.get_io().mouse_pos, self._cube_corner()
+        over = c.x <= m.x < c.x + VIEW_CUBE_PX and c.y <= m.y < c.y + VIEW_CUBE_PX
+        return over or imguizmo.im_guizmo.is_using_view_manipulate()
+
+    def _view_cube(self) -> None:
+        """ImGuizmo's view cube: a click on a face, edge or corner turns the camera to look along it (the
+        cube eases there over a few frames; each frame's view becomes the orbit's yaw and pitch)."""
+        gizmo = imguizmo.im_guizmo
+        gizmo.begin_frame()
+        gizmo.set_drawlist()
+        # ImGuizmo draws the cube turned half a turn about the view axis from our camera's picture.
+        view = HALF_TURN @ self.orbit.camera().view_matrix().astype(np.float64)
+        m = gizmo.Matrix16([float(v) for v in view.T.ravel()])  # column-major
+        gizmo.view_manipulate(m, self.orbit.distance, self._cube_corner(), imgui.ImVec2(VIEW_CUBE_PX, VIEW_CUBE_PX),
+                              0x00000000)
+        turned = np.array(m.values, np.float64).reshape(4, 4).T
+        if np.abs(turned[:3, :3] - view[:3, :3]).max() > 1e-5:
+            self.orbit.look_from(turned[2, :3])  # a view's third row points from the target to the eye
 
     def _toolbar(self, state: StudioState) -> None:
         for name in PRESETS:

@@ -214,6 +214,7 @@ def test_view_tools_and_opening_a_users_mesh_from_the_dialog(display, tmp_path):
     assert np.linalg.norm(np.array(v["target_after_f"][:2]) - v["anchor_center"][:2]) < 0.05
     assert v["distance_after_f"] < 0.6 * v["distance_before_f"]
     assert np.linalg.norm(np.array(v["under_cursor_after_zoom"]) - v["under_cursor_before_zoom"]) < 0.05
+    assert v["pitch_before_cube"] < 1.0 and v["pitch_after_cube"] > 1.55 and v["target_kept_by_cube"]
     assert v["distance_after_zoom"] < v["distance_after_f"]
     plain, semantic = _image(v["plain_png"]), _image(v["semantic_png"])
     changed = np.abs(plain - semantic).sum(-1) > 30
@@ -516,6 +517,7 @@ def _view(mesh: Path, out: Path) -> None:
 
     from app.studio.app import run_studio
     from app.studio.editing import floor_point
+    from app.studio.viewport import VIEW_CUBE_PX
     from core.scene.builtin import resolve_scene
 
     report: dict = {}
@@ -549,6 +551,16 @@ def _view(mesh: Path, out: Path) -> None:
         ctx.yield_(2)
         report["under_cursor_after_zoom"] = [float(c) for c in floor_point(vp.orbit.camera(), px, py, w, h)]
         report["distance_after_zoom"] = vp.orbit.distance
+        # --- the view cube: a click on its top face turns the camera to look straight down ---------------
+        vp.orbit.preset("three_quarter", vp.bounds, w / h)
+        corner = vp._cube_corner()
+        report["pitch_before_cube"] = vp.orbit.pitch
+        ctx.mouse_move_to_pos(imgui.ImVec2(corner.x + VIEW_CUBE_PX * 0.5, corner.y + VIEW_CUBE_PX * 0.32))
+        ctx.yield_(2)
+        target = [float(c) for c in vp.orbit.target]
+        ctx.mouse_click(0)
+        ctx.yield_(45)  # the cube eases there over 40 frames
+        report["pitch_after_cube"], report["target_kept_by_cube"] = vp.orbit.pitch, target == list(vp.orbit.target)
         # --- plain shading ------------------------------------------------------------------------------
         vp.orbit.preset("three_quarter", vp.bounds, w / h)
         report["semantic_png"] = str(out.with_name("semantic.png"))
