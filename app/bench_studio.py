@@ -96,7 +96,8 @@ def _studio_scene(ctx):
     scene = resolve_scene(DEFAULT_SCENE)
     state = SimpleNamespace(scene=scene, cut_height=1.2, cut_walls=True, plain_scene=False, show_anchors=True,
                             show_ghosts=True, show_paths=True, show_body=True, show_heatmap=True, heatmap_action="sit",
-                            heatmap=SimpleNamespace(action="sit"), hidden=set())
+                            heatmap=SimpleNamespace(action="sit"), hidden=set(),
+                            timeline=SimpleNamespace(trail=False))
     vp = Viewport(ctx, state)
     spots, paths = _layout(scene)
     grid = FloorGrid.for_scene(scene, 0.1)
