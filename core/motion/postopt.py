@@ -22,16 +22,18 @@ and a hand or knee may graze furniture. In order:
    motion, where that lifted both feet off the floor).
 4. bend-out: a limb still inside the scene (an arm flung into a wall, a shin through a bed's side) is
    bent out of it, joint by joint (core.body.clearance); the ends stay the anchors.
+5. settle: a frame that still floats (the push-out's smoothness trades it against its neighbours) is
+   lowered, never further than its nearest vertex is from the scene.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
 from scipy.linalg import solveh_banded
-from scipy.ndimage import gaussian_filter1d
+from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 from scipy.spatial.transform import Rotation
 
 from core.body.anny_body import anny_body
@@ -61,6 +63,8 @@ class PostOptConfig:
     push_weight: float = 1e3  # per penetrating vertex
     float_target: float = 0.005  # m: a floating body's lowest vertex is lowered to this height above its support
     float_tolerance: float = 0.02  # m: a body floating less than this is left alone
+    settle_to: float = 0.01  # m: what still floats at the end is lowered to this (see settle)
+    settle_passes: int = 3
     float_weight: float = 1e5  # per floating frame
     push_rest: float = 1.0  # weights of the offset's size, frame-to-frame change and acceleration
     push_smooth: float = 100.0
@@ -347,7 +351,7 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
 def postoptimise(motion: Motion, sdf: SDFGrid | None, start: PoseAnchor | None, end: PoseAnchor | None,
                  cfg: PostOptConfig = PostOptConfig(), path: np.ndarray | None = None) -> Motion:
     """The clean-up in order: the path corridor (when the planned path is given), push-out (when an
-    SDF is given), foot planting, exact ends, bend-out (with an SDF)."""
+    SDF is given), foot planting, exact ends, bend-out and settle (with an SDF)."""
     out = match_ends(motion, start, end, cfg.blend)
     if path is not None:
         out = keep_to_path(out, path, sdf, cfg)
@@ -357,7 +361,31 @@ def postoptimise(motion: Motion, sdf: SDFGrid | None, start: PoseAnchor | None, 
     if sdf is not None and cfg.repush:
         out = push_out(out, sdf, cfg)
     out = match_ends(out, start, end, cfg.final_blend)
-    return bend_out(out, sdf, start is not None, end is not None, cfg) if sdf is not None else out
+    if sdf is None:
+        return out
+    return settle(bend_out(out, sdf, start is not None, end is not None, cfg), sdf, cfg)
+
+
+def settle(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
+    """Lower the frames that still float more than float_tolerance to settle_to above what is nearest,
+    smoothly, the ends fixed; never further down than the nearest vertex is from the scene (a distance
+    field's value is at most the vertical gap), so nothing goes in. What is nearest may be beside the body
+    rather than under it, so lowering takes out less than it moves: a few passes."""
+    trans = motion.trans.astype(np.float64).copy()
+    for _ in range(cfg.settle_passes):
+        with torch.no_grad():
+            posed = anny_body().forward(replace(motion.pose(), trans=torch.from_numpy(trans)), motion.phenotype,
+                                        topology="scoring")
+            clear = sdf(posed.vertices.float()).amin(1).double().numpy()
+        want = np.where(clear > cfg.float_tolerance, clear - cfg.settle_to, 0.0)
+        want[[0, -1]] = 0.0
+        if not want.any():
+            break
+        drop = gaussian_filter1d(maximum_filter1d(want, 2 * cfg.ease + 1), cfg.ease / 2)
+        drop = np.minimum(np.maximum(clear - cfg.float_target, 0.0), drop)
+        drop[[0, -1]] = 0.0
+        trans[:, 2] -= drop
+    return Motion(trans, motion.rotations, motion.fps, motion.actions, motion.meta)
 
 
 def bend_out(motion: Motion, sdf: SDFGrid, fix_first: bool, fix_last: bool, cfg: PostOptConfig) -> Motion:

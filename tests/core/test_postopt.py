@@ -144,3 +144,14 @@ def test_the_legs_of_the_anchor_frames_are_left_as_the_anchors_have_them(floor):
     m.rotations[:, 5] = [0.3, 0.0, 0.0]
     out = plant_feet(m, PostOptConfig())
     assert np.allclose(out.rotations[[0, -1]], m.rotations[[0, -1]], atol=1e-6)
+
+
+def test_settling_lowers_what_still_floats_without_putting_anything_in(floor):
+    from core.motion.postopt import PostOptConfig, settle
+
+    m, start, end = _standing(_bump(0.06), "walk")
+    out = settle(m, floor, PostOptConfig())
+    after = scene_fit(out, floor, step=1)
+    assert after.max_float < 0.02 and after.max_sink < 0.005
+    assert np.array_equal(out.trans[[0, -1]], m.trans[[0, -1]]) and np.array_equal(out.rotations, m.rotations)
+    assert np.abs(np.diff(out.trans[:, 2], 2)).max() < 0.01  # lowered smoothly
