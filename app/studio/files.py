@@ -26,6 +26,7 @@ from app.studio.history import with_constraints
 from app.studio.state import StudioState
 from app.studio.viewport import OrbitCamera, Viewport
 from core.errors import UserError
+from core.export.writer import FORMATS
 from core.planning.mask_files import load_mask, save_masks
 from core.scene.scene import Scene
 
@@ -141,7 +142,7 @@ class Files:
         self.state.commit(s.request, f"opened session {path}")
         self.pending_view = s.view
 
-    def export(self, folder: str | Path, stem: str, formats: tuple[str, ...] = ("npz", "bvh", "glb")) -> bool:
+    def export(self, folder: str | Path, stem: str, formats: tuple[str, ...] = FORMATS) -> bool:
         """Write the chosen motion in the background (pictures rendered offline with the scene); the Log
         says which files (or why not)."""
         run = self.state.run

@@ -194,9 +194,7 @@ def frame_marks(state: StudioState) -> None:
     draw.add_line(imgui.ImVec2(playhead, y0), imgui.ImVec2(playhead, y0 + height),
                   imgui.get_color_u32(imgui.Col_.text), 1.5)
     if imgui.is_item_hovered():
-        rows = {"left foot": marks.contact[at, 0], "right foot": marks.contact[at, 1], "inside": marks.inside[at],
-                "floating": marks.floating[at]}
-        said = [MARK_ROWS[k][1] for k, on in rows.items() if on]
+        said = [MARK_ROWS[k][1] for k, flags in marks.rows.items() if flags[at]]
         imgui.set_tooltip(f"frame {at} ({at / FPS:.2f} s): " + ("; ".join(said) or "no foot on the floor")
                           + f"\nrows: {', '.join(MARK_ROWS)}; {int(marks.inside.sum())} frames inside, "
                           f"{int(marks.floating.sum())} floating")

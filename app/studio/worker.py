@@ -34,6 +34,7 @@ GHOST_MIN_DISTANCE = 0.25  # m: a candidate this close to the chosen anchor woul
 GHOST_TOPOLOGY = "scoring"
 MatrixStack = np.ndarray  # (22, 4, 4) float32 skinning matrices of one body (see core.export.skin)
 HEATMAP_POSES = 8  # as `scenemotion render --show heatmap`: best over a few poses shows every usable seat
+MARKS_KEPT = 8  # as many motions as the pipeline's cache keeps per stage
 WORKER_NICENESS = 10  # the pipeline thread's nice value above the UI's
 
 
@@ -52,14 +53,18 @@ class FrameMarks:
     inside: np.ndarray  # (T,) colliding or sunk beyond core.metrics.scene_fit's bounds
     floating: np.ndarray  # (T,) floating beyond them
 
+    @property
+    def rows(self) -> dict[str, np.ndarray]:
+        """(T,) flags per Timeline row."""
+        return {"left foot": self.contact[:, 0], "right foot": self.contact[:, 1], "inside": self.inside,
+                "floating": self.floating}
+
     @cached_property
     def spans(self) -> dict[str, list[tuple[int, int]]]:
         """[start, stop) runs of each row, so the Timeline draws a few rectangles, not one per frame."""
         from core.motion.postopt import true_runs
 
-        rows = {"left foot": self.contact[:, 0], "right foot": self.contact[:, 1], "inside": self.inside,
-                "floating": self.floating}
-        return {k: true_runs(v) for k, v in rows.items()}
+        return {k: true_runs(v) for k, v in self.rows.items()}
 
 
 def _frame_marks(result: Result, sdf) -> FrameMarks:
@@ -163,6 +168,9 @@ class Worker:
         self._active = False
         self._out: list[RunDelivery | HeatmapDelivery | Failure] = []
         self._stop = False
+        # Marks of recent motions by their segments (kept alive here, so their ids stay theirs): an undo or a
+        # choice the pipeline's cache answers does not score every frame again.
+        self._marks: dict[tuple[int, ...], tuple[list, FrameMarks]] = {}
         self._thread = threading.Thread(target=self._loop, name="scenemotion-pipeline", daemon=True)
         self._thread.start()
 
@@ -246,9 +254,18 @@ class Worker:
         anchors = [linear_blend_skinning(binding, s.astype(np.float64)) for s in anchor_skins]
         ghost_binding = anny_skin_binding(request.body, topology=GHOST_TOPOLOGY)
         self.progress = Progress("scene fit", 0, 1, "every frame against the scene")
-        marks = _frame_marks(result, self.pipeline.placement.sdf)
+        marks = self._marks_of(request, result)
         return RunDelivery(request, result, anchors, anchor_skins, _ghosts(request, result, ghost_binding), skin,
                            binding, ghost_binding, marks)
+
+    def _marks_of(self, request: Request, result: Result) -> FrameMarks:
+        parts = [alts[request.motion.chosen(i)] for i, alts in enumerate(result.segments)]
+        key = tuple(map(id, parts))
+        if not parts or key not in self._marks:
+            if len(self._marks) >= MARKS_KEPT:
+                self._marks.pop(next(iter(self._marks)))
+            self._marks[key] = (parts, _frame_marks(result, self.pipeline.placement.sdf))
+        return self._marks[key][1]
 
     def _do_heatmap(self, action: str, seed: int, body: Phenotype) -> HeatmapDelivery:
         from core.anchors.stage import validity_heatmap

@@ -70,3 +70,12 @@ def test_cancel_stops_the_run_and_delivers_nothing(worker):
 def test_the_pipeline_thread_yields_to_the_ui(worker):
     tid = worker._thread.native_id
     assert os.getpriority(os.PRIO_PROCESS, tid) - os.getpriority(os.PRIO_PROCESS, 0) == WORKER_NICENESS
+
+
+def test_a_motion_the_cache_answers_is_not_scored_again(worker):
+    """An undo hands back a request seen before: its frame marks come from the worker's own cache."""
+    runs = []
+    for seed in (0, 1, 0):
+        worker.submit_run(Request.of("sit,stand", samples=2, seed=seed))
+        runs += [d for d in _wait(worker) if isinstance(d, RunDelivery)]
+    assert len(runs) == 3 and runs[2].marks is runs[0].marks and runs[1].marks is not runs[0].marks
