@@ -5,9 +5,11 @@ draws the issue's load at 1280x720 without anti-aliasing: the default scene (wal
 validity heatmap, one chosen anchor, 5 translucent candidate ghosts, 10 paths (one chosen) with their
 direction arrows and 3 animated full-resolution Anny bodies, each on the next frame of the walk clip
 every frame. As in the studio, every body is an instance of a GPU-skinned mesh (22 matrices uploaded
-per body per frame), bodies cull their back faces and ghosts use Anny's coarse mesh. Baselines in the
-same run: the previous studio (CPU-posed vertices and their CPU normals uploaded per body per frame, no
-culling, display-resolution ghosts), display-resolution ghosts alone, static bodies, ghosts hidden.
+per body per frame), bodies cull their back faces and ghosts use Anny's coarse mesh, and what is opaque
+and still is copied from the viewport's cached layer instead of drawn. Baselines in the same run: the
+camera orbiting (every frame drawn whole), the previous studio (CPU-posed vertices and their CPU normals
+uploaded per body per frame, no culling, display-resolution ghosts), display-resolution ghosts alone,
+static bodies, ghosts hidden.
 A second benchmark times what the UI thread does when a run arrives: registering its bodies, against
 making a mesh per body from CPU-posed vertices as the studio did before.
 `ctx.finish()` ends every frame, so the time includes the rasteriser's work (Mesa llvmpipe when there
@@ -167,6 +169,7 @@ def bench_studio_viewport(repeat: int) -> BenchResult:
         _swap(vp, "ghosts", ghosts["coarse"])
         _swap(vp, "body", gpu)
         gpu_ms = _ms(lambda: frame(gpu_step), n)
+        orbit_ms = _ms(lambda: (vp.orbit.orbit(2.0, 0.0), frame(gpu_step)), n)
         static_ms = _ms(lambda: frame(lambda b, f: None), n)
         state.show_ghosts = False
         no_ghosts_ms = _ms(lambda: frame(gpu_step), n)
@@ -176,7 +179,9 @@ def bench_studio_viewport(repeat: int) -> BenchResult:
         _swap(vp, "body", cpu)
         for r in cpu:
             r.closed = False  # nor did it cull back faces
-        old_ms = _ms(lambda: frame(lambda b, f: cpu[b].update(vertices=cpu_frames[b][f])), n)
+        # It drew the whole frame every frame: the orbit keeps the cached layer from counting.
+        old_ms = _ms(lambda: (vp.orbit.orbit(2.0, 0.0), frame(lambda b, f: cpu[b].update(vertices=cpu_frames[b][f]))),
+                     n)
         upload_ms = _ms(lambda: [cpu[b].update(vertices=cpu_frames[b][counter[0]]) for b in range(BODIES)], n)
         pose_ms = _ms(lambda: [gpu[b].pose(placed[b][counter[0]]) for b in range(BODIES)], n)
     finally:
@@ -187,6 +192,7 @@ def bench_studio_viewport(repeat: int) -> BenchResult:
         vp.release()  # and the skinned meshes every other body is an instance of
         ctx.release()
     return BenchResult(f"studio_viewport_frame_{WIDTH}x{HEIGHT}_{BODIES}_gpu_skinned_bodies", gpu_ms, BUDGET_MS, {
+        "camera_orbiting_whole_frame": orbit_ms,
         # The previous studio: CPU-posed bodies uploaded every frame and ghosts at display resolution.
         "previous_cpu_posed_upload_display_ghosts": old_ms,
         "display_resolution_ghosts": fine_ghosts_ms,

@@ -18,13 +18,14 @@ import moderngl
 import numpy as np
 from imgui_bundle import imgui, imguizmo
 
+from app.render.cached_layer import CachedLayer
 from app.render.camera import Camera
 from app.render.motion_pictures import trail_alphas
 from app.render.offscreen import draw_sequence
 from app.render.palette import viridis
 from app.render.path_pictures import ARROW_EVERY, arrowheads, path_colors
 from app.render.pictures import ACTION_COLORS, GHOST_ALPHA
-from app.render.renderables import GridOverlay, LineRenderable, MeshRenderable, SkinnedBody, SkinnedMesh
+from app.render.renderables import OPAQUE, GridOverlay, LineRenderable, MeshRenderable, SkinnedBody, SkinnedMesh
 from app.render.views import BODY_COLOR, heatmap_overlay, scene_colors, scene_mesh, skinned_mesh
 from app.studio.editing import DRAG_HINT, MASK_RGBA, Editor, floor_point, masks_of
 from app.studio.state import StudioState
@@ -44,6 +45,9 @@ HOVER_RADIUS = 0.2  # m: how near a path the mouse must be for its tooltip
 VIEW_CUBE_PX = 100  # ImGuizmo's view cube, in the image's top-right corner
 HALF_TURN = np.diag([-1.0, -1.0, 1.0, 1.0])  # about the view axis
 TRAIL_BODIES, TRAIL_EVERY = 6, 8  # the Timeline's trail: a ghost every 8 frames over the last 1.6 s
+# Groups that change every frame while the timeline plays or an anchor is dragged. Everything else opaque
+# is kept drawn in a CachedLayer, so such a frame draws only these and what is translucent.
+LIVE_GROUPS = frozenset({"body", "trail", "drag"})
 
 
 @dataclass
@@ -187,6 +191,8 @@ class Viewport:
         # What the FBO holds: redrawing the same picture every UI frame is most of an idle frame on llvmpipe.
         self._structure = 0  # bumped by every register / removal, so a reused id() never passes for the old item
         self._drawn: tuple | None = None
+        self.still = CachedLayer(ctx)  # the opaque structures outside LIVE_GROUPS, colour and depth
+        self._held = False  # this frame drew only the still layer; the rest comes next frame
         self._editing = False  # the left press in progress belongs to the Editor, not the orbit
         self._meshes: list[tuple[object, SkinnedMesh]] = []  # (SkinBinding, its mesh on the GPU)
         self.show_scene(state.scene, state.plain_scene)
@@ -334,9 +340,13 @@ class Viewport:
         self.fbo = self.ctx.framebuffer(color_attachments=[self.texture], depth_attachment=self.depth)
         self.size = (w, h)
 
-    def render(self, state: StudioState, w: int, h: int, if_changed: bool = False) -> bool:
+    def render(self, state: StudioState, w: int, h: int, if_changed: bool = False, spread: bool = False) -> bool:
         """Draw the viewport into the FBO; with `if_changed`, only when the picture would differ from the
-        one already there (camera, size, cut, what is shown or any change to it). True when it drew."""
+        one already there (camera, size, cut, what is shown or any change to it). True when it drew.
+
+        With `spread`, a change of the still structures under an unmoved camera (a run arriving, an edit)
+        is drawn over two frames: this one draws the still layer and keeps the previous picture on show,
+        the next one draws the rest over it. A moving camera is drawn at once, frame after frame."""
         self._ensure_fbo(w, h)
         cam = self.orbit.camera()
         view, proj = cam.view_matrix(), cam.projection_matrix(w / h)
@@ -346,18 +356,37 @@ class Viewport:
                    tuple((id(r), r.version) for r in shown))
         if if_changed and picture == self._drawn:
             return False
+        live = {id(self.items[name]) for name, group in self.groups.items() if group in LIVE_GROUPS}
+        order = draw_sequence(shown, view)
+        still = [r for r in order if getattr(r, "draw_order", OPAQUE) == OPAQUE and id(r) not in live]
+        rest = [r for r in order if getattr(r, "draw_order", OPAQUE) != OPAQUE or id(r) in live]
+        # The key holds the renderables themselves, so a new one at a released one's address is not the old.
+        key = (picture[:5], tuple((r, r.version) for r in still))
+        redrew = self.still.update((w, h), key, lambda fbo: self._draw(fbo, still, view, proj, cut, clear=True))
+        unmoved = self._drawn is not None and picture[:5] == self._drawn[:5]
+        if spread and redrew and unmoved and not self._held:
+            self._held = True
+            self.screen.use()
+            return False
+        self._held = False
+        self.still.copy_to(self.fbo)
+        self._draw(self.fbo, rest, view, proj, cut, clear=False)
         self._drawn = picture
-        ctx = self.ctx
-        self.fbo.use()
-        ctx.viewport = (0, 0, w, h)
-        self.fbo.clear(*BACKGROUND, 1.0, depth=1.0)
-        ctx.enable(moderngl.DEPTH_TEST | moderngl.BLEND)
-        ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
-        for r in draw_sequence(shown, view):
-            r.draw(view, proj, cut_height=cut)
-        ctx.disable(moderngl.DEPTH_TEST)
         self.screen.use()  # ImGui draws next, into hello_imgui's framebuffer
         return True
+
+    def _draw(self, fbo: moderngl.Framebuffer, renderables: list, view: np.ndarray, proj: np.ndarray, cut: float,
+              clear: bool) -> None:
+        ctx = self.ctx
+        fbo.use()
+        ctx.viewport = (0, 0, *fbo.size)
+        if clear:
+            fbo.clear(*BACKGROUND, 1.0, depth=1.0)
+        ctx.enable(moderngl.DEPTH_TEST | moderngl.BLEND)
+        ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+        for r in renderables:
+            r.draw(view, proj, cut_height=cut)
+        ctx.disable(moderngl.DEPTH_TEST)
 
     # --- the window ------------------------------------------------------------------------------
 
@@ -366,7 +395,7 @@ class Viewport:
         avail = imgui.get_content_region_avail()
         w, h = max(int(avail.x), 16), max(int(avail.y), 16)
         self.sync(state)
-        self.render(state, w, h, if_changed=True)
+        self.render(state, w, h, if_changed=True, spread=True)
         origin = imgui.get_cursor_screen_pos()
         self.canvas = (origin.x, origin.y, w, h)
         # GL images are bottom-up: flip v.
@@ -590,6 +619,7 @@ class Viewport:
         for _, mesh in self._meshes:
             mesh.release()
         self._meshes.clear()
+        self.still.release()
         for obj in (self.fbo, self.texture, self.depth):
             if obj is not None:
                 obj.release()

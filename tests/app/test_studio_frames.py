@@ -22,13 +22,15 @@ ROOT = Path(__file__).resolve().parents[2]
 TIMEOUT = 120
 SETTLE_FRAMES = 5  # frames after the result arrived: its upload to the GPU happens in one of them
 IDLE_FRAMES = 20  # the baseline: frames with the worker idle, just before the click
-# Issue 8 asks for UI frames < 50 ms during a resample. Measured 2026-12-16 (Mesa llvmpipe, 2 CPU cores, 1280x720),
-# since the viewport draws only when its picture changes (Viewport.render(if_changed=True)): idle frames median
-# 43-54 ms here (a scripted session: 41.6 ms, against 129.6 ms drawing every frame); while the worker resamples
-# the anchors median 47-52 ms, 90th percentile 69-79 ms, max 92-97 ms (the worker takes one of the two cores
-# llvmpipe renders on); the frame the result arrives in uploads and draws it: 134-154 ms. So the 50 ms bound
-# holds for the median, not for every frame. The bound below catches the UI thread blocking on the worker
-# (a stage run on the UI thread takes ~1 s) with room for a busier machine than this one.
+# Issue 8 asks for UI frames < 50 ms during a resample. Measured 2026-12-16 (Mesa llvmpipe, 2 CPU cores, 1280x720,
+# a slow day for this machine), since the viewport draws only when its picture changes: idle frames median
+# 43-54 ms; while the worker resamples the anchors median 47-52 ms, max 92-97 ms; the frame the result arrives in
+# (it uploads and draws everything) 134-154 ms. On 2026-12-18 (a fast day), after the still layer (opaque
+# structures kept drawn while only the bodies move) and the arrival's drawing spread over two frames: idle
+# median 16-18 ms, busy median 18-20 ms and max 37-38 ms, the arrival frame 32-46 ms and the next ones at most
+# 32-40 ms, against an arrival frame of 60 ms the same morning before both. So on a fast day every frame holds the
+# bound. The assertion catches the UI thread blocking on the worker (a stage run on the UI thread takes ~1 s) with
+# room for a slower day.
 ISSUE_TARGET_S = 0.050
 BUSY_FRAME_BOUND_S = 0.300
 
@@ -44,11 +46,11 @@ def frames(display, tmp_path_factory):
 
 
 def test_ui_frames_stay_short_while_anchors_resample(frames):
-    idle, busy, arrival = (np.array(frames[k]) * 1e3 for k in ("idle", "busy", "arrival"))
+    idle, busy, arrival, after = (np.array(frames[k]) * 1e3 for k in ("idle", "busy", "arrival", "idle_after"))
     print(f"\nresample anchors ({frames['worker_s']:.2f} s): idle frames median {np.median(idle):.1f} ms, "
           f"max {idle.max():.1f} ms; {len(busy)} frames while busy median {np.median(busy):.1f} ms, "
           f"max {busy.max():.1f} ms (issue target {ISSUE_TARGET_S * 1e3:.0f} ms); "
-          f"result-arrival frame {arrival.max():.1f} ms")
+          f"result-arrival frame {arrival.max():.1f} ms, the {len(after)} after it max {after.max():.1f} ms")
     assert frames["recomputed"][0] == "anchors", frames["recomputed"]
     assert len(busy) >= 5, "the worker finished within a few frames: nothing was measured"
     assert len(arrival) == 1, "the resampled result did not arrive in exactly one frame"
