@@ -402,16 +402,22 @@ def _score(body: PosedBody, cand, sets, w: ScoringWeights):
     return score, rest
 
 
+def scoring_vertices_at(body: PosedBody, xy, yaw: float, z: float) -> torch.Tensor:
+    """(V, 3) the body's scoring mesh (as held in `body.vertices`) where a placement (xy, yaw, resting
+    offset z) puts it."""
+    v = torch.from_numpy(np.asarray(body.vertices, np.float32))
+    xy_t, yaw_t = torch.tensor(np.asarray(xy, np.float32)[None]), torch.tensor([yaw], dtype=torch.float32)
+    return _world(v, xy_t, yaw_t, torch.tensor([z], dtype=torch.float32))[0]
+
+
 def settle_height(ps: PlacementScene, body: PosedBody, xy, yaw: float, z: float) -> float:
     """The resting offset `z`, raised until no vertex of the body's whole scoring mesh is deeper than
     SINK_LIMIT in the scene (the scoring passes test a subset of the vertices; between them a thigh can
     sink a few centimetres more into a cushion). At most MAX_SETTLE_LIFT higher, and not at all where
     rising brings nothing out (a foot inside the furniture beside it, not under it: lifting would only
     make the body float)."""
-    v = torch.from_numpy(np.asarray(body.vertices, np.float32))
-    xy_t, yaw_t = torch.tensor(np.asarray(xy, np.float32)[None]), torch.tensor([yaw], dtype=torch.float32)
+    world = scoring_vertices_at(body, xy, yaw, z)
     with torch.no_grad():
-        world = _world(v, xy_t, yaw_t, torch.tensor([z], dtype=torch.float32))[0]
 
         def deepest(lift: float) -> float:
             return float(ps.sdf(world + torch.tensor([0.0, 0.0, lift])).min())

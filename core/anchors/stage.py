@@ -11,7 +11,8 @@ import numpy as np
 import torch
 
 from core.anchors.optimise import OptimiseConfig, optimise_rigid
-from core.anchors.placement import PlacementScene, PosedBody, nan_best, score_pose, settle_height
+from core.anchors.placement import (PlacementScene, PosedBody, nan_best, score_pose, scoring_vertices_at,
+                                    settle_height)
 from core.anchors.pose_cvae import PoseCVAE
 from core.anchors.refiner import PlaceRefiner, refine
 from core.body.anny_body import anny_body
@@ -22,6 +23,7 @@ from core.anchors.sampling import Choice, SamplingConfig, choose, top_candidates
 from core.data.actions import ACTION_TABLE, ACTIONS
 from core.data.static_poses import canonical_pose
 from core.errors import UserError
+from core.metrics.scene_fit import FIT_BOUND
 from core.scene import labels as L
 
 POSE_TRIES = 4  # PoseCVAE samples tried, one after another, until one finds a placement
@@ -77,39 +79,60 @@ def bend_out(ps: PlacementScene, body: PosedBody, choice: Choice) -> PosedBody:
     return replace(body, vertices=v, pose=pose)
 
 
+def _settled(ps: PlacementScene, body: PosedBody, choice: Choice, refiner: PlaceRefiner | None,
+             refine_gen: torch.Generator, optimise: OptimiseConfig | None) -> tuple[Choice, PosedBody]:
+    """A sampled placement moved by the refiner and polished (each when given), resting on its support,
+    and with optimisation its limbs bent out of the scene."""
+    if refiner is not None:
+        choice = refine(ps, body, choice, refiner, refine_gen)
+    if optimise is not None:
+        choice = polish(ps, body, choice, optimise)
+    choice = replace(choice, z=settle_height(ps, body, choice.xy, choice.yaw, choice.z))
+    if optimise is not None:
+        body = bend_out(ps, body, choice)
+    return choice, body
+
+
+def _deepest(ps: PlacementScene, body: PosedBody, choice: Choice) -> float:
+    """m the body's deepest vertex is inside the scene where `choice` puts it (0 when none is)."""
+    with torch.no_grad():
+        return max(-float(ps.sdf(scoring_vertices_at(body, choice.xy, choice.yaw, choice.z)).min()), 0.0)
+
+
 def place_anchors(ps: PlacementScene, actions: list[str], model: PoseCVAE, seed: int,
                   tries: int = POSE_TRIES, config: SamplingConfig = SamplingConfig(),
                   refiner: PlaceRefiner | None = None, optimise: OptimiseConfig | None = None,
                   ghosts: int = GHOSTS, phenotype: Phenotype = Phenotype()) -> list[PlacedAnchor]:
     """One anchor per action, in order: a PoseCVAE sample on the `phenotype` body scored, penalised and
-    sampled (the next sample when one fits nowhere), then moved by the PlaceRefiner and polished, each
-    when given. An action with nowhere to go is a UserError."""
+    sampled (the next sample when one fits nowhere, or when polished it still sinks beyond FIT_BOUND),
+    then moved by the PlaceRefiner and polished, each when given. An action with nowhere to go is a
+    UserError."""
     gen = torch.Generator().manual_seed(seed)
     refine_gen = torch.Generator().manual_seed(seed + 1)  # refining or not leaves the other draws alone
     rng = np.random.default_rng(seed)
     chosen: list[Choice] = []
     out: list[PlacedAnchor] = []
     for action in actions:
-        best = None
+        best = None  # (deepest vertex, choice, body, placements): the least deep of the anchors tried
         for _ in range(tries):
             with torch.no_grad():
                 rot, height = model.sample([action], gen)
             body = PosedBody.from_sample(action, rot[0].double().numpy(), float(height[0]), phenotype)
             placements = score_pose(ps, body)
             c = choose(placements, action, rng, chosen, config)
-            if c is not None:
-                best = (c, body, placements)
+            if c is None:
+                continue
+            choice, body = _settled(ps, body, c, refiner, refine_gen, optimise)
+            depth = _deepest(ps, body, choice) if optimise is not None else 0.0
+            if best is None or depth < best[0]:
+                best = (depth, choice, body, placements)
+            # Polished anchors are held to the bound the motions are: one still that deep after its limbs
+            # are bent out (a thigh in a desk it was pulled under) gives way to the next pose sample.
+            if depth <= FIT_BOUND:
                 break
         if best is None:
             raise UserError(unplaceable(ps, action))
-        choice, body, placements = best
-        if refiner is not None:
-            choice = refine(ps, body, choice, refiner, refine_gen)
-        if optimise is not None:
-            choice = polish(ps, body, choice, optimise)
-        choice = replace(choice, z=settle_height(ps, body, choice.xy, choice.yaw, choice.z))
-        if optimise is not None:
-            body = bend_out(ps, body, choice)
+        _, choice, body, placements = best
         out.append(PlacedAnchor(choice, body, tuple(top_candidates(placements, action, chosen, config, ghosts))))
         chosen.append(choice)
     return out

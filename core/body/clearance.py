@@ -3,9 +3,10 @@
 Moving the whole body (the post-optimisation's pelvis offset, an anchor's placement) cannot take out
 an arm flung into a wall or a shin through a bed's side without pushing the rest of the body off what
 it rests on. Here each joint gets a small rotation residual instead, found by gradient descent through
-the skinned scoring mesh: vertices deeper than a margin in the scene are pulled out along the scene's
-distance gradient, while the residual is kept small (the spine stiffer than the limbs), smooth from
-frame to frame, and a foot that stands on something keeps its place.
+the skinned scoring mesh: vertices deeper in the scene than the trigger are pulled out to a margin,
+and the others may go no deeper than they were, along the scene's distance gradient, while the residual is kept
+small, smooth from frame to frame, and a foot that stands on something keeps its place. The bend kept
+is the one that left the deepest vertex least deep.
 
 Only frames with a vertex deeper than `trigger` change, with a few frames either side so the bend
 eases in and out; frames marked fixed (a motion's anchor ends) never change.
@@ -18,7 +19,7 @@ from typing import Callable
 
 import numpy as np
 import torch
-from scipy.ndimage import binary_dilation
+from scipy.ndimage import binary_dilation, label
 
 from core.body.anny_body import anny_body
 from core.body.model import Phenotype, Pose
@@ -36,13 +37,13 @@ FEET = ("left_ankle", "right_ankle", "left_foot", "right_foot")
 @dataclass(frozen=True)
 class ClearanceConfig:
     trigger: float = 0.025  # m: a frame with a vertex this deep inside the scene is bent out
-    margin: float = 0.012  # m: ... until no vertex is deeper than this
+    margin: float = 0.012  # m: a vertex deeper than `trigger` is pulled out until no deeper than this (see _bend)
     spread: int = 8  # frames either side of a triggering frame that bend with it
     steps: int = 40  # Adam steps, at least
     max_steps: int = 160  # ... and more while a frame is still deeper than `trigger` and it comes out
     patience: int = 10  # steps the deepest vertex may come out less than a millimetre before giving up
     lr: float = 0.02  # rad per step
-    depth: float = 1e4  # per m^2 of a vertex's depth beyond the margin
+    depth: float = 1e4  # per m^2 of a vertex's depth beyond what it may have
     rest: float = 1.0  # per rad^2 of a joint's residual
     smooth: float = 200.0  # per rad^2 of the residual's second difference between frames
     pin: float = 1e3  # per m^2 a standing foot joint moves
@@ -91,8 +92,10 @@ def clear_limbs(trans: np.ndarray, rotations: np.ndarray, phenotype: Phenotype, 
         depth = -sdf(_vertices(t, base, phenotype)[0]).amin(1)
     bad = (depth.numpy() > cfg.trigger) & ~fixed
     out = np.asarray(rotations).copy()
-    if bad.any():
-        frames = np.flatnonzero(binary_dilation(bad, iterations=cfg.spread) & ~fixed)
+    # Each stretch of frames bends on its own: they do not touch, and each keeps its own best bend.
+    runs, count = label(binary_dilation(bad, iterations=cfg.spread) & ~fixed)
+    for run in range(1, count + 1):
+        frames = np.flatnonzero(runs == run)
         out[frames] = _bend(t[frames], base[frames], frames, len(trans), phenotype, sdf,
                             torch.from_numpy(standing[frames])[:, None], cfg).numpy()
     return out
@@ -103,23 +106,37 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
     """(W, 22, 3, 3) the W `frames` (of `total`) posed by trans, base with their LIMBS bent out."""
     limbs, feet = torch.tensor([INDEX[j] for j in LIMBS]), [INDEX[j] for j in FEET]
     with torch.no_grad():
-        feet0 = _vertices(trans, base, phenotype)[1][:, feet]
+        v0, joints0 = _vertices(trans, base, phenotype)
+        feet0 = joints0[:, feet]
         pinned = (sdf(feet0) < cfg.pin_reach).float()[..., None]
+        # A vertex no deeper than the trigger pulls once deeper than it was (a resting contact stays as it
+        # rests, one that was outside may not go in at all, so a limb bent out of one thing cannot swing into
+        # another unopposed: a shin out of a bed's side, its foot 7 cm into the frame); a deeper one pulls
+        # until it is no deeper than the margin.
+        d0 = -sdf(v0)
+        allowed = torch.where(d0 > cfg.trigger, cfg.margin, d0.clamp(min=0.0))
     residual = torch.zeros(len(frames), len(LIMBS), 3, requires_grad=True)
     opt = torch.optim.Adam([residual], lr=cfg.lr)
-    deepest, since = np.inf, 0
+    # The bend kept is the first whose deepest vertex was least deep (no deeper than the margin is as good as
+    # out: lifting a body off what it rests on is no better): a limb pulled out of one thing can swing into
+    # another later in the descent.
+    deepest, best = np.inf, residual.detach().clone()
+    mark, since = np.inf, 0  # the depth when it last came out a millimetre, and that step
     for step in range(cfg.max_steps):
         v, joints = _vertices(trans, _bent(base, limbs, residual), phenotype)
         with torch.no_grad():
             s = sdf(v)
             depth = -float(s.min())
-            deepest, since = (depth, step) if depth < deepest - 1e-3 else (deepest, since)
+            if max(depth, cfg.margin) < deepest:
+                deepest, best = max(depth, cfg.margin), residual.detach().clone()
+            if depth < mark - 1e-3:
+                mark, since = depth, step
             if step >= cfg.steps and (depth < cfg.trigger or step - since > cfg.patience):
                 break
-            f, i = torch.nonzero(s < -cfg.margin, as_tuple=True)  # only these pull (a hinge loss)
+            f, i = torch.nonzero(s < -allowed, as_tuple=True)  # only these pull (a hinge loss)
             g = back_towards_body(sdf_gradient(sdf, v[f, i], cfg.spacing), trans[f, :2] - v[f, i, :2], on_floor[f, 0])
         # The SDF linearised at this step's vertices, so its gradient is the wide one above.
-        inside = torch.relu(-(s[f, i] + ((v[f, i] - v[f, i].detach()) * g).sum(-1)) - cfg.margin)
+        inside = torch.relu(-(s[f, i] + ((v[f, i] - v[f, i].detach()) * g).sum(-1)) - allowed[f, i])
         # Frames outside the window have no residual: the bend eases in from and out to them.
         full = torch.zeros(total, len(LIMBS), 3).index_put((torch.from_numpy(frames),), residual)
         accel = full[2:] - 2 * full[1:-1] + full[:-2]
@@ -129,7 +146,7 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
         loss.backward()
         opt.step()
     with torch.no_grad():
-        return _bent(base, limbs, residual)
+        return _bent(base, limbs, best)
 
 
 def _bent(base: torch.Tensor, joints: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:

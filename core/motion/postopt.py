@@ -78,7 +78,9 @@ class PostOptConfig:
     drift: float = 0.25  # m a low foot may glide before it is planted afresh
     clearance: float = CONTACT_TOLERANCE + 0.01  # m a swinging foot is lifted above its flat height
     stance_speed: float = 0.035  # m per frame: a low foot slower than this stands (a swinging one is faster)
-    limbs: ClearanceConfig = ClearanceConfig()
+    # A motion's deep vertices come all the way out (what that lifts off its support the settle lowers again);
+    # an anchor's keep the margin, as nothing settles it after.
+    limbs: ClearanceConfig = ClearanceConfig(margin=0.0, lr=0.04)
 
 
 def _fade(frames: int, blend: int) -> np.ndarray:
@@ -162,9 +164,12 @@ def push_out(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
     banded solve per iteration."""
     with torch.no_grad():
         posed = anny_body().forward(motion.pose(), motion.phenotype, topology="scoring")
-        # The trunk and legs carry the body: a hand on a table, in a wall or propping it up in bed neither
-        # holds it up nor moves it (bend_out bends the arm out of what it is in instead).
-        verts = posed.vertices.float()[:, np.flatnonzero(~anny_body().arm_vertices())[::PUSH_EVERY]]
+        # The trunk and legs carry the body: a hand on a table, in a wall or propping it up in bed does not
+        # move it (bend_out bends the arm out of what it is in instead). But on furniture an arm down on it
+        # does hold the body up, so there a body whose arm is on or in its support is not lowered onto it.
+        arm = anny_body().arm_vertices()
+        verts = posed.vertices.float()[:, np.flatnonzero(~arm)[::PUSH_EVERY]]
+        arms = posed.vertices.float()[:, np.flatnonzero(arm)[::PUSH_EVERY]]
     n = len(motion)
     if n < 3:
         return motion
@@ -175,17 +180,20 @@ def push_out(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
     best = (np.inf, d)
     for it in range(cfg.push_steps):
         with torch.no_grad():
-            s = sdf(verts + torch.from_numpy(d).float()[:, None]).double().numpy()
+            shift = torch.from_numpy(d).float()[:, None]
+            s = sdf(verts + shift).double().numpy()
+            held = np.where(on_furniture, sdf(arms + shift).amin(1).double().numpy(), np.inf)
         depth = -s - cfg.push_margin  # > 0: inside the scene by more than the margin
         active = depth > 0
         low = s.argmin(1)
+        support = np.minimum(s[rows, low], held)
         if it == 0:  # a floating body is lowered onto its support; any other is not lifted off it
-            floats = s.min(1) > cfg.float_tolerance
+            floats = support > cfg.float_tolerance
             floats[[0, -1]] = False
             ceiling = np.where(floats, cfg.float_target, cfg.float_tolerance)
             if not active[1:-1].any() and not floats.any():
                 return motion
-        floating = s[rows, low] > ceiling
+        floating = support > ceiling
         floating[[0, -1]] = False
         energy = cfg.push_weight * np.square(depth * active)[1:-1].sum() + cfg.float_weight * np.square(
             (s[rows, low] - ceiling) * floating)[1:-1].sum() + d[1:-1].reshape(-1) @ smooth @ d[1:-1].reshape(-1)

@@ -122,12 +122,16 @@ def test_anchors_a_blocked_band_cuts_apart_are_one_sentence(run):
 
 
 def test_an_optimised_sequence_stays_out_of_the_scene_and_on_its_supports(run):
-    """Issue 7's per-frame scene fit, at the level measured (README): every frame of an optimised lie ->
-    sit -> stand sequence keeps 95 % of the body out of the scene and neither sinks nor floats by 5 cm."""
-    from core.metrics.scene_fit import scene_fit
+    """Issue 7's per-frame scene fit: every frame of an optimised lie -> sit -> stand sequence keeps 95 % of
+    the body out of the scene and neither sinks nor floats beyond the 3 cm bound; so do its anchors."""
+    from core.anchors.placement import scoring_vertices_at
+    from core.metrics.scene_fit import FIT_BOUND, scene_fit
 
     pipe = run[0]
     result = pipe.run(Request.of("lie,sit,stand", seed=1, optimise_anchors=True, optimise_motion=True))
-    fit = scene_fit(result.motion, pipe.placement.sdf, step=2)
+    for a in result.chosen_anchors:
+        v = scoring_vertices_at(a.body, a.choice.xy, a.choice.yaw, a.choice.z)
+        assert -float(pipe.placement.sdf(v).min()) <= FIT_BOUND, a.choice.action
+    fit = scene_fit(result.motion, pipe.placement.sdf, step=1)
     assert fit.worst_non_collision >= 0.95, fit.worst_non_collision
-    assert fit.max_sink <= 0.05 and fit.max_float <= 0.05, (fit.max_sink, fit.max_float)
+    assert fit.max_sink <= FIT_BOUND and fit.max_float <= FIT_BOUND, (fit.max_sink, fit.max_float)

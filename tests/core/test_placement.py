@@ -79,3 +79,32 @@ def test_a_chosen_anchor_settles_out_of_what_carries_it(bedroom):
     assert sunk < lifted <= sunk + MAX_SETTLE_LIFT and deepest(lifted) >= -SINK_LIMIT - 0.005
     rested = settle_height(bedroom, body, xy, yaw, lifted + 0.01)
     assert rested == pytest.approx(lifted + 0.01)  # within the limit already: unchanged
+
+
+def test_a_polished_anchor_still_too_deep_gives_way_to_the_next_pose_sample(bedroom, monkeypatch):
+    """With optimisation an anchor whose deepest vertex is beyond the 3 cm bound after its bend-out is traded for
+    the next pose sample; when every try is that deep, the least deep is kept. Without, the first is taken."""
+    import core.anchors.stage as stage
+    from core.anchors.optimise import OptimiseConfig
+    from core.anchors.pose_cvae import load_pose_cvae
+
+    model, seen = load_pose_cvae(), []
+
+    def deepest(depths):
+        it = iter(depths)
+
+        def fake(ps, body, choice):
+            seen.append((next(it), choice))
+            return seen[-1][0]
+        return fake
+
+    monkeypatch.setattr(stage, "_deepest", deepest([0.06, 0.04, 0.0]))
+    out = stage.place_anchors(bedroom, ["sit"], model, seed=0, optimise=OptimiseConfig())
+    assert len(seen) == 3 and out[0].choice is seen[2][1]
+    seen.clear()
+    monkeypatch.setattr(stage, "_deepest", deepest([0.06, 0.04, 0.05, 0.07]))
+    out = stage.place_anchors(bedroom, ["sit"], model, seed=0, optimise=OptimiseConfig(), tries=4)
+    assert len(seen) == 4 and out[0].choice is seen[1][1]
+    seen.clear()
+    stage.place_anchors(bedroom, ["sit"], model, seed=0)
+    assert not seen

@@ -136,6 +136,37 @@ def test_an_arm_in_a_wall_is_bent_out_and_the_body_stays_where_it_walks(wall, fl
     assert len(untouched) and np.array_equal(out.rotations[untouched], free.rotations[untouched])
 
 
+def _boxes(*boxes: tuple[tuple[float, float, float], tuple[float, float, float]]) -> SDFGrid:
+    """The floor and axis-aligned boxes (lo, hi corners), 4 cm voxels."""
+    lo = np.array([-1.0, -1.2, -0.5])
+    shape = (51, 61, 76)
+    p = np.stack(np.meshgrid(*(lo[i] + 0.04 * np.arange(shape[i]) for i in range(3)), indexing="ij"), -1)
+    out = p[..., 2]
+    for a, b in boxes:
+        a, b = np.asarray(a), np.asarray(b)
+        q = np.abs(p - (a + b) / 2) - (b - a) / 2
+        out = np.minimum(out, np.linalg.norm(np.maximum(q, 0), axis=-1) + np.minimum(q.max(-1), 0))
+    return SDFGrid(torch.tensor(lo, dtype=torch.float32), 0.04, torch.from_numpy(out.astype(np.float32)))
+
+
+def test_on_furniture_an_arm_down_on_something_holds_the_body_up():
+    """A body standing on a bed 6 cm above it is lowered onto it, unless its hand is down on the shelf beside
+    the bed: then the arm props it, and lowering it would drive the hand into the shelf."""
+    from core.motion.postopt import PostOptConfig, push_out
+
+    bed_top = 0.45
+    m, _, _ = _standing(np.full(FRAMES, bed_top + 0.06), "stand")
+    with torch.no_grad():  # the rest pose's arms stretch out sideways: the left hand is the highest-y vertex
+        v = anny_body().forward(m.pose(slice(0, 1)), topology="scoring").vertices[0].numpy()
+    hand = v[v[:, 1].argmax()]
+    bed = ((-1.0, -0.4, -0.5), (1.0, 0.4, bed_top))
+    shelf = ((-1.0, hand[1] - 0.2, -0.5), (1.0, hand[1] + 0.2, hand[2] - 0.01))  # the hand 1 cm into it
+    lowered = push_out(m, _boxes(bed), PostOptConfig())
+    assert scene_fit(lowered, _boxes(bed), step=1).clearance[8:-8].max() < 0.02  # the ends are fixed: it eases
+    propped = push_out(m, _boxes(bed, shelf), PostOptConfig())
+    assert np.allclose(propped.trans, m.trans, atol=0.005)
+
+
 def test_the_legs_of_the_anchor_frames_are_left_as_the_anchors_have_them(floor):
     from core.motion.postopt import PostOptConfig, plant_feet
 
