@@ -23,12 +23,14 @@ def request_key(r: Request) -> tuple:
 
 
 def revised(prev: Request | None, actions: tuple[str, ...], seeds: dict[str, int],
-            samples: dict[str, int], body: Phenotype = Phenotype()) -> Request:
+            samples: dict[str, int], body: Phenotype = Phenotype(), clean_up: bool = False) -> Request:
     """The request after the Pipeline panel's fields changed: edits and choices that refer to anchors
     which no longer exist (other actions, new anchor samples) go; choices beyond K are clamped. A new
-    body shape keeps the moves (the moved anchors re-seat on the new body)."""
+    body shape keeps the moves (the moved anchors re-seat on the new body). `clean_up` post-optimises
+    anchors and motions (what `synth --optimise` does)."""
     if prev is None:
-        return Request(actions, *(StageSettings(seeds[k], samples[k]) for k in STAGES), body=body)
+        return Request(actions, *(StageSettings(seeds[k], samples[k]) for k in STAGES), body=body,
+                       optimise_anchors=clean_up, optimise_motion=clean_up)
     same_actions = prev.actions == actions
     new_anchors = not same_actions or (seeds["anchors"], samples["anchors"]) != (prev.anchors.seed,
                                                                                  prev.anchors.samples)
@@ -38,7 +40,8 @@ def revised(prev: Request | None, actions: tuple[str, ...], seeds: dict[str, int
         choice = tuple(min(c, samples[k] - 1) for c in old.choice) if same_actions else ()
         stages.append(StageSettings(seeds[k], samples[k], choice))
     return replace(prev, actions=actions, anchors=stages[0], paths=stages[1], motion=stages[2],
-                   edits=() if new_anchors else prev.edits, body=body)
+                   edits=() if new_anchors else prev.edits, body=body, optimise_anchors=clean_up,
+                   optimise_motion=clean_up)
 
 
 def with_anchor_edit(r: Request, index: int, xy: tuple[float, float], yaw: float) -> Request:

@@ -60,6 +60,11 @@ def pipeline_panel(state: StudioState) -> None:
             imgui.pop_id()
         imgui.end_table()
     body_shape(state)
+    changed, on = imgui.checkbox("clean up", state.clean_up)
+    _tip("post-optimise, as synth --optimise does: anchors polished and their limbs bent out of the scene;\n"
+         "motions pushed out, feet planted, limbs bent out, what floats settled (seconds per segment)")
+    if changed:
+        state.set_clean_up(on)
     imgui.separator()
     imgui.begin_disabled(not names)
     if imgui.button("Run"):

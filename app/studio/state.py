@@ -96,6 +96,7 @@ class StudioState:
     samples: dict[str, int] = field(default_factory=lambda: {s: 3 for s in STAGES})
     body: Phenotype = Phenotype()  # the body shape every stage poses
     body_draft: Phenotype | None = None  # the Body shape sliders while one is dragged
+    clean_up: bool = False  # anchors and motions post-optimised out of the scene (synth --optimise)
     run: RunDelivery | None = None
     heatmap: HeatmapDelivery | None = None
     show_heatmap: bool = False
@@ -129,7 +130,8 @@ class StudioState:
     def request(self) -> Request:
         """The request the panels describe (a UserError when the action text does not parse); the
         committed request's edits, masks and choices carry over where they still apply."""
-        return revised(self.committed, tuple(parse_actions(self.actions)), self.seeds, self.samples, self.body)
+        return revised(self.committed, tuple(parse_actions(self.actions)), self.seeds, self.samples, self.body,
+                       self.clean_up)
 
     def submit(self, why: str, label: str | None = None) -> bool:
         """Commit what the panels describe; `label` names the edit in the Log and History instead of the
@@ -152,6 +154,13 @@ class StudioState:
         if self.heatmap is not None:
             self.ask_heatmap()
         return self.submit("body", "body shape: " + ", ".join(changed))
+
+    def set_clean_up(self, on: bool) -> bool:
+        """Post-optimise anchors and motions, or not: every stage runs again (one undo step)."""
+        if on == self.clean_up:
+            return False
+        self.clean_up = on
+        return self.submit("clean up", "clean-up " + ("on" if on else "off"))
 
     def commit(self, request: Request, why: str) -> None:
         """One undo step (unless nothing changed) and a run; a repeated request is answered by the cache."""
@@ -191,6 +200,7 @@ class StudioState:
             s: StageSettings = getattr(r, k)
             self.seeds[k], self.samples[k] = s.seed, s.samples
         self.body, self.body_draft = r.body, None
+        self.clean_up = r.optimise_motion
 
     def later(self, future: Future, done: Callable[[object], str], what: str) -> None:
         """Log `done(result)` when a background job (an export) finishes, or its error."""

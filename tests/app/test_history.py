@@ -29,3 +29,20 @@ def test_going_to_a_step_jumps_back_and_forward():
     assert h.go(2) is None and h.go(9) is None and h.current is rs[2]
     h.push(Request.of("lie", seed=7), "new edit")  # a new edit after going back drops what came later
     assert h.labels() == ["edit 0", "edit 1", "edit 2", "new edit"]
+
+
+def test_the_clean_up_toggle_is_one_undo_step_that_post_optimises_every_stage():
+    """The Pipeline panel's "clean up" asks for what `synth --optimise` does (anchors and motions post-optimised);
+    undo puts the request and the checkbox back."""
+    from types import SimpleNamespace
+
+    from app.studio.state import StudioState
+    from core.scene.builtin import resolve_scene
+
+    sent = []
+    state = StudioState(resolve_scene("studio"), SimpleNamespace(submit_run=sent.append))
+    assert state.submit("run") and not sent[-1].optimise_motion and not sent[-1].optimise_anchors
+    assert state.set_clean_up(True) and not state.set_clean_up(True)  # nothing changed: no step
+    assert sent[-1].optimise_motion and sent[-1].optimise_anchors and state.history.label == "clean-up on"
+    assert state.undo() and not state.clean_up and not sent[-1].optimise_motion
+    assert state.redo() and state.clean_up and sent[-1].optimise_anchors
