@@ -22,14 +22,15 @@ ROOT = Path(__file__).resolve().parents[2]
 TIMEOUT = 120
 SETTLE_FRAMES = 5  # frames after the result arrived: its upload to the GPU happens in one of them
 IDLE_FRAMES = 20  # the baseline: frames with the worker idle, just before the click
+PLAYING_FRAMES = 60  # then the timeline plays: the window's frame rate with the body moving
 # Issue 8 asks for UI frames < 50 ms during a resample. Measured 2026-12-16 (Mesa llvmpipe, 2 CPU cores, 1280x720,
 # a slow day for this machine), since the viewport draws only when its picture changes: idle frames median
 # 43-54 ms; while the worker resamples the anchors median 47-52 ms, max 92-97 ms; the frame the result arrives in
 # (it uploads and draws everything) 134-154 ms. On 2026-12-18 (a fast day), after the still layer (opaque
-# structures kept drawn while only the bodies move) and the arrival's drawing spread over two frames: idle
-# median 16-18 ms, busy median 18-20 ms and max 37-38 ms, the arrival frame 32-46 ms and the next ones at most
-# 32-40 ms, against an arrival frame of 60 ms the same morning before both. So on a fast day every frame holds the
-# bound. The assertion catches the UI thread blocking on the worker (a stage run on the UI thread takes ~1 s) with
+# structures kept drawn while only the bodies move) and the arrival's drawing spread over two frames, four runs:
+# idle median 15-18 ms, busy median 16-20 ms and max 31-38 ms, the arrival frame 30-46 ms and the next ones at
+# most 29-40 ms, against an arrival frame of 60 ms the same morning before both; the timeline playing median 29 ms
+# (34-35 FPS). So on a fast day every frame holds the bound. The assertion catches the UI thread blocking on the worker (a stage run on the UI thread takes ~1 s) with
 # room for a slower day.
 ISSUE_TARGET_S = 0.050
 BUSY_FRAME_BOUND_S = 0.300
@@ -51,6 +52,9 @@ def test_ui_frames_stay_short_while_anchors_resample(frames):
           f"max {idle.max():.1f} ms; {len(busy)} frames while busy median {np.median(busy):.1f} ms, "
           f"max {busy.max():.1f} ms (issue target {ISSUE_TARGET_S * 1e3:.0f} ms); "
           f"result-arrival frame {arrival.max():.1f} ms, the {len(after)} after it max {after.max():.1f} ms")
+    playing = np.array(frames["playing"]) * 1e3
+    print(f"timeline playing: {len(playing)} frames median {np.median(playing):.1f} ms "
+          f"({1e3 / np.median(playing):.0f} FPS), 90th percentile {np.percentile(playing, 90):.1f} ms")
     assert frames["recomputed"][0] == "anchors", frames["recomputed"]
     assert len(busy) >= 5, "the worker finished within a few frames: nothing was measured"
     assert len(arrival) == 1, "the resampled result did not arrive in exactly one frame"
@@ -109,6 +113,11 @@ def _drive(out: Path) -> None:
         report["busy"] = [f.seconds for f in frames if f.busy and not f.delivered]
         report["arrival"] = [f.seconds for f in frames if f.delivered]
         report["worker_s"] = arrived - clicked
+        state.timeline.loop, state.timeline.playing = True, True  # the body walks: the viewport draws every frame
+        played_from = time.perf_counter()
+        ctx.yield_(PLAYING_FRAMES)
+        report["playing"] = [f.seconds for f in state.frame_clock.frames if f.start >= played_from]
+        state.timeline.playing = False
         report["recomputed"] = list(state.run.result.recomputed)
         report["seconds"] = dict(state.run.result.seconds)
 
