@@ -65,7 +65,9 @@ def _parser() -> argparse.ArgumentParser:
     y.add_argument("--seed", type=int, default=0)
     y.add_argument("--samples", type=int, default=1, help="K motions, each with its own anchors, paths and movement")
     y.add_argument("--avoid", default=None, help="paths avoid this: an .npy floor-grid mask or 'x0,y0,x1,y1;...'")
-    y.add_argument("--optimise", action="store_true", help="post-optimise anchors and motions")
+    y.add_argument("--optimise", action=argparse.BooleanOptionalAction, default=True,
+                   help="post-optimise anchors and motions out of the scene and onto their supports (the default; "
+                        "--no-optimise writes the networks' own output, several times faster)")
     y.add_argument("--body-shape", default="", metavar="SHAPE",
                    help="Anny body controls in [0, 1], e.g. 'height=0.8,weight=0.3' (gender, age, muscle, weight, "
                         "height, proportions; 0.5 each by default)")

@@ -75,7 +75,7 @@ def test_synth_on_a_users_y_up_centimetre_mesh(capsys, tmp_path):
     trimesh.Trimesh(room.vertices @ TO_Z_UP["y"] * 100.0, room.faces, process=False).export(mesh)
     np.save(tmp_path / "my_room.labels.npy", room.labels)  # the per-vertex classes a user's scan would carry
     out = tmp_path / "mine"
-    code = main(["synth", "--scene", str(mesh), "--actions", "sit,stand", "--out", str(out)])
+    code = main(["synth", "--scene", str(mesh), "--actions", "sit,stand", "--no-optimise", "--out", str(out)])
     _, err = capsys.readouterr()
     assert code == 0 and "Y-up" in err and "centimetres" in err
     prov = json.loads((out / "provenance.json").read_text())
@@ -87,14 +87,12 @@ def test_synth_on_a_users_y_up_centimetre_mesh(capsys, tmp_path):
 
 def test_synthesised_bodies_stay_out_of_the_scene(synthesised):
     from core.anchors.placement import PlacementScene
-    from core.metrics.scene_fit import scene_fit
+    from core.metrics.scene_fit import FIT_BOUND, NON_COLLISION_BOUND, scene_fit
     from core.scene.builtin import resolve_scene
 
-    _, out = synthesised
+    _, out = synthesised  # post-optimised, synth's default
     sdf = PlacementScene.build(resolve_scene("studio")).sdf
     for k in range(2):
-        fit = scene_fit(load_amass(out / f"motion_{k:02d}.npz"), sdf)
-        assert fit.non_collision.mean() >= 0.95 and fit.worst_non_collision >= 0.7
-        # Measured, not yet good enough: stage 3 still lets a limb sink up to ~25 cm into furniture on some
-        # frames (the issue asks for 3 cm); this bound only catches a body walking through a wall.
-        assert fit.max_float <= 0.15 and fit.max_sink <= 0.3
+        fit = scene_fit(load_amass(out / f"motion_{k:02d}.npz"), sdf, step=1)
+        assert fit.worst_non_collision >= NON_COLLISION_BOUND, k
+        assert fit.max_float <= FIT_BOUND and fit.max_sink <= FIT_BOUND, (k, fit.max_float, fit.max_sink)
