@@ -3,10 +3,10 @@
 Moving the whole body (the post-optimisation's pelvis offset, an anchor's placement) cannot take out
 an arm flung into a wall or a shin through a bed's side without pushing the rest of the body off what
 it rests on. Here each joint gets a small rotation residual instead, found by gradient descent through
-the skinned scoring mesh: vertices deeper in the scene than the trigger are pulled out to a margin,
-and the others may go no deeper than they were, along the scene's distance gradient, while the residual is kept
-small, smooth from frame to frame, and a foot that stands on something keeps its place. The bend kept
-is the one that left the deepest vertex least deep.
+the skinned scoring mesh: vertices deeper in the scene than the trigger are pulled out to a margin
+along the scene's distance gradient and the others may go no deeper than they were, while the
+residual is kept small, smooth from frame to frame, and a foot that stands on something keeps its
+place. The bend kept is the one that left the deepest vertex least deep.
 
 Only frames with a vertex deeper than `trigger` change, with a few frames either side so the bend
 eases in and out; frames marked fixed (a motion's anchor ends) never change.

@@ -79,7 +79,8 @@ class PostOptConfig:
     clearance: float = CONTACT_TOLERANCE + 0.01  # m a swinging foot is lifted above its flat height
     stance_speed: float = 0.035  # m per frame: a low foot slower than this stands (a swinging one is faster)
     # A motion's deep vertices come all the way out (what that lifts off its support the settle lowers again);
-    # an anchor's keep the margin, as nothing settles it after.
+    # an anchor's keep the margin, as nothing settles it after. Twice the anchors' step: an upper arm pressed
+    # into a mattress next to the shoulder, its pivot, came out too slowly to get under 3 cm.
     limbs: ClearanceConfig = ClearanceConfig(margin=0.0, lr=0.04)
 
 
