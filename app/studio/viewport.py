@@ -352,8 +352,8 @@ class Viewport:
         view, proj = cam.view_matrix(), cam.projection_matrix(w / h)
         cut = state.cut_height if state.cut_walls else float("inf")
         shown = self.visible(state)
-        picture = (w, h, view.tobytes(), proj.tobytes(), cut, self._structure,
-                   tuple((id(r), r.version) for r in shown))
+        seen_from = (w, h, view.tobytes(), proj.tobytes(), cut)
+        picture = (*seen_from, self._structure, tuple((id(r), r.version) for r in shown))
         if if_changed and picture == self._drawn:
             return False
         live = {id(self.items[name]) for name, group in self.groups.items() if group in LIVE_GROUPS}
@@ -361,9 +361,9 @@ class Viewport:
         still = [r for r in order if getattr(r, "draw_order", OPAQUE) == OPAQUE and id(r) not in live]
         rest = [r for r in order if getattr(r, "draw_order", OPAQUE) != OPAQUE or id(r) in live]
         # The key holds the renderables themselves, so a new one at a released one's address is not the old.
-        key = (picture[:5], tuple((r, r.version) for r in still))
+        key = (seen_from, tuple((r, r.version) for r in still))
         redrew = self.still.update((w, h), key, lambda fbo: self._draw(fbo, still, view, proj, cut, clear=True))
-        unmoved = self._drawn is not None and picture[:5] == self._drawn[:5]
+        unmoved = self._drawn is not None and seen_from == self._drawn[:len(seen_from)]
         if spread and redrew and unmoved and not self._held:
             self._held = True
             self.screen.use()

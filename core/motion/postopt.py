@@ -175,6 +175,7 @@ def push_out(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
     if n < 3:
         return motion
     on_furniture = _over_furniture(sdf, motion.trans[:, :2].astype(np.float64))
+    over = torch.from_numpy(on_furniture)
     smooth = np.kron(_smoothing(n, cfg)[1:-1, 1:-1], np.eye(3))  # the end frames stay where they are
     d = np.zeros((n, 3))
     rows = np.arange(n)
@@ -183,7 +184,8 @@ def push_out(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
         with torch.no_grad():
             shift = torch.from_numpy(d).float()[:, None]
             s = sdf(verts + shift).double().numpy()
-            held = np.where(on_furniture, sdf(arms + shift).amin(1).double().numpy(), np.inf)
+            held = np.full(n, np.inf)
+            held[on_furniture] = sdf(arms[over] + shift[over]).amin(1).double().numpy()
         depth = -s - cfg.push_margin  # > 0: inside the scene by more than the margin
         active = depth > 0
         low = s.argmin(1)

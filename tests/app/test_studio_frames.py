@@ -30,8 +30,8 @@ PLAYING_FRAMES = 60  # then the timeline plays: the window's frame rate with the
 # structures kept drawn while only the bodies move) and the arrival's drawing spread over two frames, four runs:
 # idle median 15-18 ms, busy median 16-20 ms and max 31-38 ms, the arrival frame 30-46 ms and the next ones at
 # most 29-40 ms, against an arrival frame of 60 ms the same morning before both; the timeline playing median 29 ms
-# (34-35 FPS). So on a fast day every frame holds the bound. The assertion catches the UI thread blocking on the worker (a stage run on the UI thread takes ~1 s) with
-# room for a slower day.
+# (34-35 FPS). So on a fast day every frame holds the bound. The assertion catches the UI thread blocking on
+# the worker (a stage run on the UI thread takes ~1 s) with room for a slower day.
 ISSUE_TARGET_S = 0.050
 BUSY_FRAME_BOUND_S = 0.300
 

@@ -57,7 +57,7 @@ def test_a_chosen_anchor_settles_out_of_what_carries_it(bedroom):
     can miss a thigh), and leaves one that already rests within it alone."""
     import torch
 
-    from core.anchors.placement import MAX_SETTLE_LIFT, SINK_LIMIT, _world, settle_height
+    from core.anchors.placement import MAX_SETTLE_LIFT, SINK_LIMIT, scoring_vertices_at, settle_height
 
     p = sample_poses("lie", 1, np.random.default_rng(0))[0]  # on the bed: a chair's thin seat is shallow inside
     body = PosedBody.of(p)
@@ -66,9 +66,8 @@ def test_a_chosen_anchor_settles_out_of_what_carries_it(bedroom):
     xy, yaw = bedroom.grid.center_of(np.array([i, j])), 2 * np.pi * k / s.score.shape[-1]
 
     def deepest(z: float) -> float:
-        v = _world(torch.from_numpy(body.vertices.astype(np.float32)), torch.tensor(xy[None], dtype=torch.float32),
-                   torch.tensor([yaw], dtype=torch.float32), torch.tensor([z], dtype=torch.float32))[0]
-        return float(bedroom.sdf(v).min())
+        with torch.no_grad():
+            return float(bedroom.sdf(scoring_vertices_at(body, xy, yaw, z)).min())
 
     z = float(s.z[i, j, k])
     sunk = z
