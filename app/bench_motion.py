@@ -59,7 +59,7 @@ def bench_motion_postopt(repeat: int) -> BenchResult:
 
     ms, start, end, path, model = _segment()
     motion = complete(ms, start, end, path, model, samples=1, frames=FRAMES)[0]
-    sdf = ms.sdf
+    sdf = ms.support
     return BenchResult(f"motion_postopt_{FRAMES}_frames", _ms(lambda: postoptimise(motion, sdf, start, end),
                                                               repeat), None)
 

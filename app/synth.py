@@ -4,7 +4,9 @@ Sample k takes alternative k at every stage (its own anchors, paths and body mov
 is computed before anything is written, so a user error (an unknown action, nowhere to sit, an
 unreachable pair of anchors) leaves the folder as it was; each sample's files are then written
 atomically, and `provenance.json` last. The provenance also says how each motion sits in the scene
-(every frame scored: worst non-collision, deepest sink, highest float), so its quality is on record.
+(every frame scored: worst non-collision, deepest sink, highest float) and how natural it is
+(core.metrics.motion_quality: pops, spins, feet under their support, gait, transitions, and every
+bound it breaks in a sentence), so its quality is on record.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 from core.body.model import Phenotype
 from core.errors import UserError
 from core.fileio import write_atomically
+from core.metrics.motion_quality import motion_quality
 from core.metrics.scene_fit import SceneFit, scene_fit
 from core.pipeline import Pipeline, Progress, Request, StageSettings
 from core.planning.constraints import Constraint
@@ -75,7 +78,9 @@ def synth(scene: Scene, actions: str, out_dir: str | Path, seed: int = 0, sample
     base = Request.of(actions, seed=seed, samples=samples, constraints=constraints, optimise_anchors=optimise,
                       optimise_motion=optimise, body=body)
     results = [pipeline.run(_sample_request(base, k, len(base.actions))) for k in range(samples)]
-    fits = [scene_fit(r.motion, pipeline.placement.sdf, step=1) for r in results]
+    support = pipeline.motion_scene.support
+    fits = [scene_fit(r.motion, support, step=1) for r in results]
+    quality = [motion_quality(r.motion, support).summary() for r in results]
     files: list[Path] = []
     for k, r in enumerate(results):
         files += export_files(r.motion, out_dir, f"motion_{k:02d}", SYNTH_FORMATS, scene)
@@ -86,8 +91,9 @@ def synth(scene: Scene, actions: str, out_dir: str | Path, seed: int = 0, sample
         "motions": [{"stem": f"motion_{k:02d}", "frames": len(r.motion), "seconds": r.seconds,
                      "anchors": [{"action": a.choice.action, "xy": [float(v) for v in a.choice.xy],
                                   "yaw": a.choice.yaw, "score": a.choice.score} for a in r.chosen_anchors],
-                     "path_lengths_m": [p.length for p in r.chosen_paths], "scene_fit": _fit_record(fit)}
-                    for k, (r, fit) in enumerate(zip(results, fits))],
+                     "path_lengths_m": [p.length for p in r.chosen_paths], "scene_fit": _fit_record(fit),
+                     "quality": q}
+                    for k, (r, fit, q) in enumerate(zip(results, fits, quality))],
         "command": " ".join(["scenemotion", *sys.argv[1:]]) if sys.argv and "scenemotion" in sys.argv[0] else None,
     }
     write_atomically({out_dir / "provenance.json": json.dumps(provenance, indent=1).encode()})

@@ -162,10 +162,12 @@ def timeline_panel(state: StudioState) -> None:
 
 
 MARK_ROWS = {  # Timeline strip rows: what, colour (RGBA), what the tooltip says of a marked frame
-    "left foot": ((0.25, 0.65, 0.3, 1.0), "left foot on the floor"),
-    "right foot": ((0.15, 0.45, 0.75, 1.0), "right foot on the floor"),
+    "left foot": ((0.25, 0.65, 0.3, 1.0), "left foot planted"),
+    "right foot": ((0.15, 0.45, 0.75, 1.0), "right foot planted"),
     "inside": ((0.85, 0.2, 0.15, 1.0), "inside the scene (non-collision < 0.95 or sunk > 3 cm)"),
     "floating": ((0.95, 0.6, 0.1, 1.0), "floating > 3 cm above its support"),
+    "pop or spin": ((0.75, 0.2, 0.8, 1.0), "a pop, spin or teleport (a joint over 4.5 m/s, the root over 900 deg/s "
+                    "or the pelvis over 3 m/s)"),
 }
 MARK_ROW_PX = 6
 
@@ -200,9 +202,9 @@ def frame_marks(state: StudioState) -> None:
                   imgui.get_color_u32(imgui.Col_.text), 1.5)
     if imgui.is_item_hovered():
         said = [MARK_ROWS[k][1] for k, flags in marks.rows.items() if flags[at]]
-        imgui.set_tooltip(f"frame {at} ({at / FPS:.2f} s): " + ("; ".join(said) or "no foot on the floor")
+        imgui.set_tooltip(f"frame {at} ({at / FPS:.2f} s): " + ("; ".join(said) or "no foot planted")
                           + f"\nrows: {', '.join(MARK_ROWS)}; {int(marks.inside.sum())} frames inside, "
-                          f"{int(marks.floating.sum())} floating")
+                          f"{int(marks.floating.sum())} floating, {int(marks.jolts.sum())} pops or spins")
 
 
 def log_panel(state: StudioState) -> None:

@@ -47,37 +47,35 @@ class Ghost:
 
 @dataclass(frozen=True)
 class FrameMarks:
-    """Per motion frame, what the Timeline marks: each foot's floor contact, and the scene fit's misses."""
+    """Per motion frame, what the Timeline marks: each foot planted, the scene fit's misses, and the
+    motion-quality report's pops, spins and teleports."""
 
-    contact: np.ndarray  # (T, 2) left, right foot (ankle or toe) on the floor
+    contact: np.ndarray  # (T, 2) left, right foot planted (on the ground and not sliding)
     inside: np.ndarray  # (T,) colliding or sunk beyond core.metrics.scene_fit's bounds
     floating: np.ndarray  # (T,) floating beyond them
+    jolts: np.ndarray  # (T,) a pop, spin or teleport (core.metrics.motion_quality's bounds)
 
     @property
     def rows(self) -> dict[str, np.ndarray]:
         """(T,) flags per Timeline row."""
         return {"left foot": self.contact[:, 0], "right foot": self.contact[:, 1], "inside": self.inside,
-                "floating": self.floating}
+                "floating": self.floating, "pop or spin": self.jolts}
 
     @cached_property
     def spans(self) -> dict[str, list[tuple[int, int]]]:
         """[start, stop) runs of each row, so the Timeline draws a few rectangles, not one per frame."""
-        from core.motion.postopt import true_runs
+        from core.runs import true_runs
 
         return {k: true_runs(v) for k, v in self.rows.items()}
 
 
-def _frame_marks(result: Result, sdf) -> FrameMarks:
-    from core.body.anny_body import anny_body
-    from core.metrics.physical import grounded_heights, joints_of, low_feet
+def _frame_marks(result: Result, support) -> FrameMarks:
+    from core.metrics.motion_quality import motion_quality
     from core.metrics.scene_fit import scene_fit
 
-    motion = result.motion
-    skeleton = anny_body().skeleton(motion.phenotype)
-    low = low_feet(joints_of(motion, skeleton), grounded_heights(skeleton, anny_body().standing_pelvis_height(
-        motion.phenotype)))
-    fit = scene_fit(motion, sdf, step=1)
-    return FrameMarks(low[:, :2] | low[:, 2:], fit.inside, fit.floating)  # FOOT_JOINTS: ankles, then toes
+    fit = scene_fit(result.motion, support, step=1)
+    q = motion_quality(result.motion, support)
+    return FrameMarks(q.planted, fit.inside, fit.floating, q.pops | q.spins | q.teleports)
 
 
 @dataclass(frozen=True)
@@ -264,7 +262,7 @@ class Worker:
         if not parts or key not in self._marks:
             if len(self._marks) >= MARKS_KEPT:
                 self._marks.pop(next(iter(self._marks)))
-            self._marks[key] = (parts, _frame_marks(result, self.pipeline.placement.sdf))
+            self._marks[key] = (parts, _frame_marks(result, self.pipeline.motion_scene.support))
         return self._marks[key][1]
 
     def _do_heatmap(self, action: str, seed: int, body: Phenotype) -> HeatmapDelivery:

@@ -49,7 +49,7 @@ class Optimised:
 def _fit_terms(ps: PlacementScene, v: torch.Tensor, contact: torch.Tensor, xy, yaw, z,
                c: OptimiseConfig) -> torch.Tensor:
     """(N,) contact + penetration cost; v (N, K, 3) canonical vertices, contact (N, K) marks contact ones."""
-    d = ps.sdf(_world_each(v, xy, yaw, z))
+    d = ps.support(_world_each(v, xy, yaw, z))
     touch = (d.abs() * contact).sum(1) / contact.sum(1).clamp(min=1)
     return c.contact * touch + c.penetration * torch.relu(-d).mean(1)
 

@@ -28,6 +28,7 @@ from core.scene.grid import FloorGrid, HeightMap, HumanCylinder, height_map, wal
 from core.scene.queries import SceneQueries
 from core.scene.scene import Scene
 from core.scene.sdf_grid import SDFGrid
+from core.scene.support import Support
 
 YAWS = 8
 # m above the support plane within which a vertex is a contact vertex: a lying body touches with its
@@ -43,6 +44,7 @@ MIN_SUPPORT_SHARE = 0.8  # of the support vertices must be over an allowed class
 MIN_UNDERSIDE_SHARE = 0.95  # of a lying body's underside: a sofa or bed must carry all of it but an edge ...
 MIN_OVER_SHARE = 0.9  # ... and its whole outline, raised legs included, must be over it: nothing lies half off
 SEAT_REACH = 0.2  # m in front of the pelvis that a seat must carry
+FLOOR_ACTIONS = ("stand", "walk", "squat")  # resting on the floor: their lowest vertex is on it
 NOMINAL_BED = 0.5  # m: the support height given to a sampled lying pose before the height search
 UNDERSIDE = 0.12  # m: a lying body's vertices this close to the mattress form its underside
 MAX_GAP = 0.15  # m: an underside vertex farther than this above the surface below it hangs off
@@ -75,6 +77,12 @@ class PlacementScene:
         q = SceneQueries(scene)
         grid = FloorGrid.for_scene(scene, cell)
         return cls(scene, grid, height_map(q, grid), walkable(q, grid, HumanCylinder()), SDFGrid.build(q, voxel))
+
+    @cached_property
+    def support(self) -> Support:
+        """The SDF with the floor seen from above, for what moves a placed body (optimisation, limb
+        bend-out): under a thin floor slab the SDF alone reads "outside"."""
+        return Support.of_scene(self.scene, self.sdf)
 
     @cached_property
     def points(self) -> ScenePoints:
@@ -126,13 +134,15 @@ class PosedBody:
         as scoreable bodies of `phenotype`, posed in one batch.
 
         The model learnt the default body, whose pelvis heights it samples; another body's are measured
-        on its own mesh as the training poses' were (core.data.static_poses.settle). The model does not
+        on its own mesh as the training poses' were (core.data.static_poses.settle), and so are those of
+        a body on the floor, whose lowest vertex must rest on it (a sampled height a few centimetres
+        short put a walking pose's trailing toes 4 cm under the floor). The model does not
         say which seat height a sitting sample was made for: its feet tell, hanging that far below the
         buttocks. Lying poses get a nominal mattress; the height search re-seats them.
         """
         rot = torch.as_tensor(np.asarray(rotations), dtype=torch.float32)
         heights = np.asarray(pelvis_heights, np.float32)
-        measured = phenotype != Phenotype()
+        measured = phenotype != Phenotype() or action in FLOOR_ACTIONS
         trans = torch.zeros(len(rot), 3)
         trans[:, 2] = 0.0 if measured else torch.from_numpy(heights)
         with torch.no_grad():

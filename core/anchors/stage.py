@@ -69,7 +69,7 @@ def bend_out(ps: PlacementScene, body: PosedBody, choice: Choice) -> PosedBody:
     world = rot.copy()
     world[0] = rotation_z(torch.tensor(choice.yaw, dtype=torch.float64)).numpy() @ rot[0]
     trans = np.array([[choice.xy[0], choice.xy[1], body.support_height + body.pose.pelvis_height + choice.z]])
-    bent = clear_limbs(trans, world[None], body.phenotype, ps.sdf, np.array([body.support_height == 0.0]))[0]
+    bent = clear_limbs(trans, world[None], body.phenotype, ps.support, np.array([body.support_height == 0.0]))[0]
     if np.array_equal(bent, world):
         return body
     rot[1:] = bent[1:]
@@ -96,7 +96,7 @@ def _settled(ps: PlacementScene, body: PosedBody, choice: Choice, refiner: Place
 def _deepest(ps: PlacementScene, body: PosedBody, choice: Choice) -> float:
     """m the body's deepest vertex is inside the scene where `choice` puts it (0 when none is)."""
     with torch.no_grad():
-        return max(-float(ps.sdf(scoring_vertices_at(body, choice.xy, choice.yaw, choice.z)).min()), 0.0)
+        return max(-float(ps.support(scoring_vertices_at(body, choice.xy, choice.yaw, choice.z)).min()), 0.0)
 
 
 def place_anchors(ps: PlacementScene, actions: list[str], model: PoseCVAE, seed: int,

@@ -40,6 +40,7 @@ BONE_MAP: dict[str, tuple[str, ...]] = {
     "left_foot": tuple(f"{t}.L" for t in _TOES), "right_foot": tuple(f"{t}.R" for t in _TOES),
 }
 ARM_BONES = ("upperarm", "lowerarm", "wrist", "metacarpal", "finger")
+FOOT_BONES = ("foot", "toe")
 # Segments whose rest direction differs between Anny's A-pose and SMPL's T-pose: (bone, child, T-pose dir).
 _ARM_SEGMENTS = tuple(
     (f"{b}.{s}", f"{c}.{s}", sign)
@@ -140,13 +141,20 @@ class AnnyBody:
         deltas[:, 0, :3, 3] = pose.trans.to(torch.float32)
         return deltas
 
-    @functools.lru_cache(maxsize=4)
-    def arm_vertices(self, topology: Topology = "scoring") -> np.ndarray:
-        """(V,) True where a vertex moves mostly with an arm's bones (upper arm to fingertips)."""
+    @functools.lru_cache(maxsize=8)
+    def _vertices_of(self, bones: tuple[str, ...], topology: Topology) -> np.ndarray:
         model = _anny_model(TOPOLOGIES[topology])
         main = model.vertex_bone_indices.gather(1, model.vertex_bone_weights.argmax(1, keepdim=True))[:, 0]
         labels = list(model.bone_labels)
-        return np.array([labels[b].startswith(ARM_BONES) for b in main.tolist()])
+        return np.array([labels[b].startswith(bones) for b in main.tolist()])
+
+    def arm_vertices(self, topology: Topology = "scoring") -> np.ndarray:
+        """(V,) True where a vertex moves mostly with an arm's bones (upper arm to fingertips)."""
+        return self._vertices_of(ARM_BONES, topology)
+
+    def foot_vertices(self, topology: Topology = "scoring") -> np.ndarray:
+        """(V,) True where a vertex moves mostly with a foot's bones (ankle to toes)."""
+        return self._vertices_of(FOOT_BONES, topology)
 
     def faces(self, topology: Topology = "display") -> torch.Tensor:
         """(F, 3) triangles of a topology's mesh."""

@@ -506,6 +506,53 @@ def training_clips(directory: str | Path = MOTIONS_DIR) -> list[Path]:
     return sorted(p for p in Path(directory).glob("*.npz") if not p.name.startswith("eval_"))
 
 
+def unrolled(motion: Motion, seconds: float) -> Motion:
+    """A wrapping clip (one gait cycle) repeated for at least `seconds`, each cycle starting where and
+    facing how the last one would have gone on (its last step extrapolated), so it walks on."""
+    from scipy.spatial.transform import Rotation
+
+    def heading(rotvecs: np.ndarray) -> np.ndarray:  # SMPL's forward axis on the floor
+        fwd = Rotation.from_rotvec(rotvecs.astype(np.float64)).as_matrix()[:, :2, 2]
+        return np.arctan2(fwd[:, 1], fwd[:, 0])
+
+    h = heading(motion.rotations[:, 0])
+    spin = Rotation.from_rotvec([0.0, 0.0, 2 * h[-1] - h[-2] - h[0]])  # cycle start -> one step past its end
+    trans, rot = [motion.trans.astype(np.float64)], [motion.rotations.astype(np.float64)]
+    while len(trans) * len(motion) / motion.fps < seconds:
+        t, r = trans[-1], rot[-1].copy()
+        nxt = spin.apply(t - t[0]) + 2 * t[-1] - t[-2]
+        nxt[:, 2] = t[:, 2]
+        r[:, 0] = (spin * Rotation.from_rotvec(r[:, 0])).as_rotvec()
+        trans.append(nxt)
+        rot.append(r)
+    return Motion(np.concatenate(trans), np.concatenate(rot), motion.fps, None, {**motion.meta, "unrolled": seconds})
+
+
+def labelled_getup(motion: Motion, action: str = "lie") -> Motion:
+    """A get-up clip with per-frame actions: `action` until the pelvis is at standing height, then stand."""
+    from core.body.anny_body import anny_body
+
+    standing = motion.trans[:, 2] >= anny_body().standing_pelvis_height(motion.phenotype) - 0.05
+    up = int(np.argmax(standing)) if standing.any() else len(motion)
+    actions = np.array([action] * up + ["stand"] * (len(motion) - up))
+    return Motion(motion.trans, motion.rotations, motion.fps, actions, motion.meta)
+
+
+# The walks that loop: the four turns end in another pose than they start in, so unrolled they would jump.
+REFERENCE_WALKS = ("walk", "walker_walk_forward")
+REFERENCE_GETUPS = ("getup_faceup", "getup_facedown")
+
+
+def reference_clips(directory: str | Path = MOTIONS_DIR, seconds: float = 6.0) -> dict[str, Motion]:
+    """The real clips as a reference for the motion-quality report: the walks unrolled to `seconds`,
+    the get-ups labelled lie -> stand."""
+    from core.data.motion import load_motion
+
+    out = {name: unrolled(load_motion(Path(directory) / f"{name}.npz"), seconds) for name in REFERENCE_WALKS}
+    out.update({name: labelled_getup(load_motion(Path(directory) / f"{name}.npz")) for name in REFERENCE_GETUPS})
+    return out
+
+
 def main() -> None:
     import os
 

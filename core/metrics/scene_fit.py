@@ -18,7 +18,7 @@ import torch
 from core.body.anny_body import anny_body
 from core.data.motion import Motion
 from core.metrics.physical import CONTACT_TOLERANCE
-from core.scene.sdf_grid import SDFGrid
+from core.scene.sdf_grid import Field
 
 
 FIT_BOUND = 0.03  # m a body may sink into or float above its support (issue 7's acceptance)
@@ -53,7 +53,7 @@ class SceneFit:
         return self.clearance > FIT_BOUND
 
 
-def scene_fit(motion: Motion, sdf: SDFGrid, step: int = 3, batch: int = 64) -> SceneFit:
+def scene_fit(motion: Motion, sdf: Field, step: int = 3, batch: int = 64) -> SceneFit:
     frames = np.arange(0, len(motion), step)
     free, closest = [], []
     with torch.no_grad():

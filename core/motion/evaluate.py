@@ -13,7 +13,11 @@ walking windows with the real retargeted walk clips. APD: mean pairwise distance
 of one anchor pair (pelvis position + axis-angle of every joint, resampled to a common length),
 averaged over pairs. Non-collision: share of scoring-mesh vertices with SDF > -2 cm; contact: share of
 frames with a vertex within 2 cm of a surface; foot skate: stance sliding of the foot joints (cm per
-frame); end error: the largest joint distance at the first/last frame to the anchor poses (cm).
+frame); end error: the largest joint distance at the first/last frame to the anchor poses (cm). The
+motion-quality columns (core.metrics.motion_quality) count pops and spins per 1,000 frames and the
+share of frames with a foot more than 2 cm under its support, and give the median over walking
+stretches of step length, cadence, planted-foot share, lower-foot skate, facing p95 and pelvis jerk;
+the real clips (walks unrolled, get-ups) are a reference row measured by the same code.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import torch
 from core.body.anny_body import anny_body
 from core.data.motion import Motion
 from core.metrics.diversity import apd, resample_frames
+from core.metrics.motion_quality import MotionQuality, motion_quality
 from core.metrics.physical import CONTACT_TOLERANCE, foot_report, grounded_heights, joints_of
 from core.metrics.table import Table
 from core.motion.complete import MotionScene, complete
@@ -39,7 +44,9 @@ from core.motion.model import MotionModel
 from core.motion.postopt import postoptimise
 
 ROWS = {"procedural": "Procedural baseline", "ours_star": "Ours*", "ours": "Ours"}
-FIGURES = ("FD", "APD", "FD walk (real)", "Non-collision", "Contact", "Foot skate (cm)", "End error (cm)")
+QUALITY = ("Pops /1k frames", "Spins /1k frames", "Feet under 2 cm (%)", "Step (m)", "Cadence (/s)",
+           "Planted (%)", "Skate (cm/frame)", "Facing p95 (deg)", "Pelvis jerk (m/s3)")
+FIGURES = ("FD", "APD", "FD walk (real)", "Non-collision", "Contact", "Foot skate (cm)", "End error (cm)", *QUALITY)
 COLUMNS = [f"{c} {o}" for o in ("w/o opt", "w/ opt") for c in FIGURES]
 COLLISION_TOLERANCE = 0.02  # m a vertex may be inside the scene and still count as not colliding
 APD_FRAMES = 60
@@ -112,7 +119,7 @@ def _vertices_sdf(case: Case, m: Motion) -> np.ndarray:
     frames = np.arange(0, len(m), FRAME_STEP)
     with torch.no_grad():
         v = anny_body().forward(m.pose(frames), topology="scoring").vertices.float()
-        return case.scene.sdf(v).numpy()
+        return case.scene.support(v).numpy()
 
 
 def _walking(m: Motion, mid: np.ndarray) -> np.ndarray:
@@ -146,27 +153,47 @@ def summarise(samples: list[list[Motion]], cases: list[Case], encoder: MotionEnc
             skate.append(foot_report(joints_of(m, skel), grounded).skate_mean)
             ends.append(_end_error(m, case, skel))
     fd_walk = frechet_distance(walk, real_walk)
+    quality = quality_figures([motion_quality(m, case.scene.support) for case, ms in zip(cases, samples) for m in ms])
     return [frechet_distance(feats, reference), float(np.mean(apds)), fd_walk, float(np.mean(free)),
-            float(np.mean(touch)), 100 * float(np.mean(skate)), 100 * float(np.max(ends))]
+            float(np.mean(touch)), 100 * float(np.mean(skate)), 100 * float(np.max(ends)), *quality]
+
+
+def quality_figures(reports: list[MotionQuality]) -> list[float]:
+    """The QUALITY columns over a row's motion-quality reports."""
+    frames = max(sum(len(q) for q in reports), 1)
+    stretches = [s for q in reports for s in q.stretches]
+
+    def median(values) -> float:
+        values = [v for v in values if np.isfinite(v)]
+        return float(np.median(values)) if values else float("nan")
+
+    return [1000 * sum(int(q.pops.sum()) for q in reports) / frames,
+            1000 * sum(int(q.spins.sum()) for q in reports) / frames,
+            100 * sum(int(q.sinks.sum()) for q in reports) / frames,
+            median(s.step_length for s in stretches), median(s.cadence for s in stretches),
+            100 * median(s.planted_share for s in stretches),
+            100 * median(s.skate for s in stretches) / (reports[0].fps if reports else 30.0),
+            median(s.facing_p95 for s in stretches), median(s.jerk for s in stretches)]
 
 
 def real_walk_features(encoder: MotionEncoder) -> np.ndarray:
-    from core.data.deepmimic import MOTIONS_DIR
-    from core.data.motion import load_motion
+    """Encoder features of the real walks (the DeepMimic walks are one or two strides: unrolled)."""
+    from core.data.deepmimic import MOTIONS_DIR, unrolled
+    from core.data.motion import FPS, load_motion
 
-    clips = [_looped(load_motion(MOTIONS_DIR / f"{n}.npz"), 4 * encoder.config.window)
+    clips = [unrolled(load_motion(MOTIONS_DIR / f"{n}.npz"), 4 * encoder.config.window / FPS)
              for n in ("walk", "walker_walk_forward")]
     return np.concatenate([encode(encoder, [c], stride=2) for c in clips])
 
 
-def _looped(clip: Motion, frames: int) -> Motion:
-    """A cyclic clip (the DeepMimic walks are one or two strides) repeated to `frames`, each cycle
-    carried on from where the last one ended."""
-    reps = -(-frames // len(clip))
-    step = clip.trans[-1] - clip.trans[0]
-    step[2] = 0.0
-    trans = np.concatenate([clip.trans + k * step for k in range(reps)])
-    return Motion(trans, np.tile(clip.rotations, (reps, 1, 1)), clip.fps)
+def real_clips_row() -> list[float]:
+    """The reference row: the real clips measured by the motion-quality report, on an endless floor
+    (the other figures compare generated motions with references, so they do not apply)."""
+    from core.data.deepmimic import reference_clips
+
+    quality = quality_figures([motion_quality(m) for m in reference_clips().values()])
+    blank = [float("nan")] * (len(FIGURES) - len(QUALITY))
+    return blank + quality + [float("nan")] * len(FIGURES)
 
 
 def table3(scenes: int = 10, samples: int = 5, seed: int = 0, progress: Callable[[str], None] | None = None,
@@ -187,7 +214,7 @@ def table3(scenes: int = 10, samples: int = 5, seed: int = 0, progress: Callable
                "ours": complete(case.scene, case.start, case.end, case.path, model, samples, seed + k)}
         for row, ms in raw.items():
             figures[row, False].append(ms)
-            figures[row, True].append([postoptimise(m, case.scene.sdf, case.start, case.end, path=case.path)
+            figures[row, True].append([postoptimise(m, case.scene.support, case.start, case.end, path=case.path)
                                        for m in ms])
         if progress:
             progress(f"table 3: segment {k + 1}/{len(cases)}")
@@ -197,6 +224,7 @@ def table3(scenes: int = 10, samples: int = 5, seed: int = 0, progress: Callable
     for row, name in ROWS.items():
         rows[name] = summarise(figures[row, False], cases, encoder, reference, real_walk) + \
             summarise(figures[row, True], cases, encoder, reference, real_walk)
+    rows["Real clips (reference)"] = real_clips_row()
     rooms = sorted({c.scene.scene.source for c in cases})
     return Table(
         "Table 3: motion completion on unseen rooms", COLUMNS, rows,

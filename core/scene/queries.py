@@ -28,7 +28,7 @@ class RayHits:
     label: np.ndarray  # (N,) mpcat40 class of the hit triangle, 0 (void) where nothing was hit
 
 
-def _raycaster(vertices: np.ndarray, faces: np.ndarray) -> o3d.t.geometry.RaycastingScene:
+def raycaster(vertices: np.ndarray, faces: np.ndarray) -> o3d.t.geometry.RaycastingScene:
     rc = o3d.t.geometry.RaycastingScene()
     rc.add_triangles(o3d.core.Tensor(np.ascontiguousarray(vertices, np.float32)),
                      o3d.core.Tensor(np.ascontiguousarray(faces, np.uint32)))
@@ -45,9 +45,9 @@ class SceneQueries:
 
     def __init__(self, scene: Scene) -> None:
         self.scene = scene
-        self._surface = _raycaster(scene.vertices, scene.faces)
+        self._surface = raycaster(scene.vertices, scene.faces)
         self.watertight = scene.solid is not None
-        self._solid = _raycaster(*scene.solid) if self.watertight else self._surface
+        self._solid = raycaster(*scene.solid) if self.watertight else self._surface
         self._face_labels = scene.face_labels
         v, f = scene.vertices.astype(np.float64), scene.faces
         n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])

@@ -8,6 +8,7 @@ Outside the volume the distance is clamped to its border value, i.e. "far from e
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -16,6 +17,11 @@ import torch
 import torch.nn.functional as F
 
 from core.scene.queries import SceneQueries
+
+
+# What the clean-up and scoring read: (..., 3) world points -> (...) signed distance, differentiable in the
+# points (an SDFGrid, or a core.scene.support.Support that adds the floor seen from above).
+Field = Callable[[torch.Tensor], torch.Tensor]
 
 
 @dataclass(frozen=True)

@@ -33,6 +33,9 @@ def test_synth_writes_every_format_for_every_sample(synthesised):
         assert fit["frames_scored"] == m["frames"] and 0.0 <= fit["worst_non_collision"] <= 1.0
         assert 0 <= fit["frames_inside"] + fit["frames_floating"] <= m["frames"]
         assert fit["max_sink_m"] >= 0.0 and fit["max_float_m"] >= 0.0
+        quality = m["quality"]  # the motion-quality report, the same as core.metrics.motion_quality's
+        assert quality["frames"] == m["frames"] and quality["spins"] == 0 and quality["teleports"] == 0
+        assert quality["feet_under_m"]["max"] <= 0.03 and isinstance(quality["failures"], list)
 
 
 def test_the_samples_differ_and_reimport(synthesised):

@@ -50,7 +50,8 @@ def test_a_delivery_is_matrices_for_every_body(worker):
     assert GHOST_TOPOLOGY == "scoring"
     # The Timeline's marks: per frame, each foot's contact and the scene fit, with their runs.
     m, frames = d.marks, len(d.result.motion)
-    assert m.contact.shape == (frames, 2) and m.inside.shape == m.floating.shape == (frames,)
+    assert m.contact.shape == (frames, 2) and m.inside.shape == m.floating.shape == m.jolts.shape == (frames,)
+    assert not m.jolts.any()  # no pop, spin or teleport in a sit -> stand
     assert m.contact.any(1).mean() > 0.5  # sitting, getting up and standing: mostly a foot down
     assert all(m.contact[a:b, 0].all() and (b == frames or not m.contact[b, 0]) for a, b in m.spans["left foot"])
     assert sum(b - a for a, b in m.spans["inside"]) == m.inside.sum()

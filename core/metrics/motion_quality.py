@@ -1,0 +1,362 @@
+"""How natural a motion is, read the way any reader of its exported files would: from its joints
+(forward kinematics of the SMPL-22 skeleton, what a BVH holds) and its skinned mesh.
+
+Per frame: the largest joint displacement (a *pop*), the root's turn (a *spin*), the pelvis's
+displacement (a *teleport*), and how far the feet and the body are *under what supports them*. That
+depth is measured from above: the floor's top surface as a height field (so a point under a floor
+slab of any thickness is under the floor, which a signed distance cannot see once it is past the
+slab's middle) plus the scene's signed distance for everything thick (seats, mattresses, walls).
+
+Per walking stretch (the pelvis faster than WALK_SPEED for at least STRETCH_SECONDS): speed, step
+length, cadence, the share of frames with a planted foot, how fast the lower foot slides while it is
+on the ground (skating), foot lifts per second, pelvis jerk, and how far the body faces away from
+where it goes. Per transition (getting up from, or settling into, a sit, lie or squat): how long it
+takes, how fast the pelvis drops, and whether it settles at all before the motion ends.
+
+Every threshold is a speed (m/s, degrees/s), so a clip at another frame rate is judged the same.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import torch
+from scipy.ndimage import gaussian_filter1d
+
+from core.body.anny_body import anny_body
+from core.body.skeleton import INDEX, heading_of
+from core.data.motion import Motion
+from core.metrics.physical import grounded_heights, joints_of
+from core.runs import true_runs
+from core.scene.support import Support
+
+
+@dataclass(frozen=True)
+class QualityBounds:
+    """What a natural motion stays within (speeds, so any frame rate reads the same)."""
+
+    pop_speed: float = 4.5  # m/s of any joint: 15 cm in one frame at 30 fps
+    spin_speed: float = 900.0  # degrees/s of the root: 30 degrees in one frame at 30 fps
+    teleport_speed: float = 3.0  # m/s of the pelvis: 10 cm in one frame at 30 fps, faster than any walk
+    feet_under: float = 0.02  # m a foot vertex may be under what supports it on a few frames...
+    feet_under_max: float = 0.03  # ...and on none beyond this
+    fall_speed: float = 2.0  # m/s the pelvis may drop at (the real get-ups reach 1.6): faster is a fall
+    step_length: tuple[float, float] = (0.5, 0.8)  # m, real walking
+    cadence: tuple[float, float] = (1.5, 2.1)  # steps/s
+    planted_share: float = 0.95  # share of walking frames with a planted foot
+    skate: float = 0.01  # m/frame at 30 fps: the lower foot's mean slide while on the ground
+    facing_p95: float = 25.0  # degrees between facing and travel, 95th percentile
+    sit_seconds: tuple[float, float] = (0.6, 2.5)  # sitting or squatting down, standing up
+    getup_seconds: tuple[float, float] = (2.0, 6.0)  # lying down, getting up from lying
+
+
+WALK_SPEED = 0.3  # m/s of pelvis speed (smoothed) above which a body walks
+STRETCH_SECONDS = 2.0  # walking this long or longer is a walking stretch
+FACING_SPEED = 0.5  # m/s: slower than this, facing against travel is not judged (turns on the spot)
+CONTACT = 0.03  # m: a foot joint this close to its flat-standing height over the floor is on the ground
+PLANT_SPEED = 0.7  # m/s: a foot joint on the ground and slower than this is planted (2.3 cm/frame at 30 fps: a heel
+# landing in the real clips slides up to 2 cm)
+LIFT = 0.05  # m above its flat-standing height: a foot this high has been lifted clear
+STAND_MARGIN = 0.05  # m under the standing pelvis height that still counts as standing
+SETTLE_MARGIN = 0.02  # m from the resting pelvis height that counts as settled
+REST_SECONDS = 0.2  # s a settled body rests before its motion ends (else it is cut off mid-way)
+STILL = 0.05  # m every joint stays within of its rest position while a body has not started to get up
+FOOT_JOINTS = {"left": ("left_ankle", "left_foot"), "right": ("right_ankle", "right_foot")}
+DOWN = {"sit": "sit-down", "squat": "squat-down", "lie": "lie-down"}
+UP = {"sit": "stand-up", "squat": "rise", "lie": "get-up"}
+
+
+# --- the report ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class WalkStretch:
+    start: int  # first frame
+    stop: int  # one past the last
+    seconds: float
+    speed: float  # m/s, mean pelvis speed over the floor
+    step_length: float  # m between successive footfalls along the travel direction (median); NaN without two
+    cadence: float  # footfalls per second
+    planted_share: float  # share of frames in which at least one foot is planted
+    skate: float  # m/s, mean horizontal speed of the lower foot while it is on the ground
+    lifts_per_second: float  # times a foot rises LIFT clear of the ground, per second
+    jerk: float  # m/s^3, mean magnitude of the pelvis's third derivative
+    facing_p95: float  # degrees between facing and travel, 95th percentile (frames faster than FACING_SPEED)
+
+
+@dataclass(frozen=True)
+class Transition:
+    kind: str  # stand-up, sit-down, get-up, lie-down, rise, squat-down
+    start: int
+    stop: int  # the frame it reached standing (up) or settled (down); the last frame when it did not
+    seconds: float
+    fall_speed: float  # m/s, the fastest the pelvis drops in it
+    settled: bool  # a down transition that comes to rest before the motion ends
+
+
+@dataclass
+class MotionQuality:
+    fps: float
+    joint_step: np.ndarray  # (T,) m, the largest joint displacement from the previous frame (0 at frame 0)
+    root_turn: np.ndarray  # (T,) degrees the root turns from the previous frame
+    pelvis_step: np.ndarray  # (T,) m
+    feet_under: np.ndarray  # (T,) m the deepest foot vertex is under what supports it
+    body_under: np.ndarray  # (T,) m the same over every vertex
+    planted: np.ndarray  # (T, 2) left and right foot planted
+    stretches: list[WalkStretch]
+    transitions: list[Transition]
+    bounds: QualityBounds = field(default_factory=QualityBounds)
+
+    def __len__(self) -> int:
+        return len(self.joint_step)
+
+    # --- per-frame events ---------------------------------------------------------------------
+
+    @property
+    def pops(self) -> np.ndarray:
+        return self.joint_step * self.fps > self.bounds.pop_speed
+
+    @property
+    def spins(self) -> np.ndarray:
+        return self.root_turn * self.fps > self.bounds.spin_speed
+
+    @property
+    def teleports(self) -> np.ndarray:
+        return self.pelvis_step * self.fps > self.bounds.teleport_speed
+
+    @property
+    def sinks(self) -> np.ndarray:
+        return self.feet_under > self.bounds.feet_under
+
+    def failures(self) -> list[str]:
+        """One sentence per bound this motion breaks (empty: natural by every measure here)."""
+        b, out = self.bounds, []
+        for name, flags in (("pop", self.pops), ("spin", self.spins), ("teleport", self.teleports)):
+            if flags.any():
+                out.append(f"{int(flags.sum())} {name}(s), first at frame {int(np.argmax(flags))}")
+        if self.sinks.mean() > 0.005 or self.feet_under.max(initial=0.0) > b.feet_under_max:
+            out.append(f"feet under their support on {100 * self.sinks.mean():.1f} % of frames, "
+                       f"{100 * self.feet_under.max(initial=0.0):.1f} cm at worst")
+        for s in self.stretches:
+            checks = (("step length", s.step_length, b.step_length, "m"), ("cadence", s.cadence, b.cadence, "steps/s"))
+            for name, v, (lo, hi), unit in checks:
+                if not lo <= v <= hi:  # NaN fails too
+                    out.append(f"walk at frames {s.start}-{s.stop}: {name} {v:.2f} {unit} outside {lo}-{hi}")
+            if s.planted_share < b.planted_share:
+                out.append(f"walk at frames {s.start}-{s.stop}: a foot planted in {100 * s.planted_share:.0f} % of frames")
+            if s.skate / self.fps > b.skate:
+                out.append(f"walk at frames {s.start}-{s.stop}: feet skate {100 * s.skate / self.fps:.1f} cm/frame")
+            if s.facing_p95 > b.facing_p95:
+                out.append(f"walk at frames {s.start}-{s.stop}: facing {s.facing_p95:.0f} degrees off travel")
+        for t in self.transitions:
+            lo, hi = b.getup_seconds if t.kind in ("get-up", "lie-down") else b.sit_seconds
+            if not t.settled:
+                out.append(f"{t.kind} from frame {t.start} does not settle before the motion ends")
+            elif not lo <= t.seconds <= hi:
+                out.append(f"{t.kind} at frames {t.start}-{t.stop} takes {t.seconds:.2f} s, outside {lo}-{hi} s")
+            if t.fall_speed > b.fall_speed:
+                out.append(f"{t.kind} at frames {t.start}-{t.stop}: the pelvis drops at {t.fall_speed:.1f} m/s")
+        return out
+
+    def summary(self) -> dict:
+        """JSON-able figures: worst cases and percentiles, per stretch and per transition."""
+        def pct(x: np.ndarray, q: float) -> float:
+            return round(float(np.percentile(x, q)), 4) if len(x) else 0.0
+
+        def clean(d: dict) -> dict:
+            return {k: (None if isinstance(v, float) and not math.isfinite(v) else round(v, 4) if isinstance(v, float)
+                        else v) for k, v in d.items()}
+
+        return {
+            "frames": len(self),
+            "pops": int(self.pops.sum()), "spins": int(self.spins.sum()), "teleports": int(self.teleports.sum()),
+            "joint_step_max_m": pct(self.joint_step, 100), "root_turn_max_deg": pct(self.root_turn, 100),
+            "pelvis_step_max_m": pct(self.pelvis_step, 100),
+            "feet_under_m": {"p50": pct(self.feet_under, 50), "p99": pct(self.feet_under, 99),
+                             "max": pct(self.feet_under, 100)},
+            "frames_feet_under_2cm": int(self.sinks.sum()),
+            "body_under_max_m": pct(self.body_under, 100),
+            "walking": [clean(asdict(s)) for s in self.stretches],
+            "transitions": [clean(asdict(t)) for t in self.transitions],
+            "failures": self.failures(),
+        }
+
+
+# --- measuring ----------------------------------------------------------------------------------
+
+
+def _foot_vertices() -> np.ndarray:
+    return np.flatnonzero(anny_body().foot_vertices("scoring"))
+
+
+def _under(motion: Motion, support: Support, batch: int = 128) -> tuple[np.ndarray, np.ndarray]:
+    feet = _foot_vertices()
+    out_feet, out_body = [], []
+    with torch.no_grad():
+        for a in range(0, len(motion), batch):
+            frames = np.arange(a, min(a + batch, len(motion)))
+            v = anny_body().forward(motion.pose(frames), motion.phenotype, topology="scoring").vertices.numpy()
+            d = support.depth(v)
+            out_feet.append(d[:, feet].max(1))
+            out_body.append(d.max(1))
+    return np.concatenate(out_feet), np.concatenate(out_body)
+
+
+def _root_turn(motion: Motion) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    r = Rotation.from_rotvec(motion.rotations[:, 0].astype(np.float64))
+    turn = np.zeros(len(motion))
+    if len(motion) > 1:
+        turn[1:] = np.degrees((r[1:] * r[:-1].inv()).magnitude())
+    return turn
+
+
+def _steps(x: np.ndarray) -> np.ndarray:
+    out = np.zeros(len(x))
+    if len(x) > 1:
+        out[1:] = np.linalg.norm(np.diff(x, axis=0), axis=-1).reshape(len(x) - 1, -1).max(1)
+    return out
+
+
+def _feet(joints: np.ndarray, grounded: dict[str, float], support: Support, fps: float):
+    """Per foot (left, right): height over the ground of its lower joint (T,), its planted flag (T,)
+    and the horizontal speed of its slowest joint on the ground (T,)."""
+    height, planted, speed = [], [], []
+    for side in ("left", "right"):
+        h, v = [], []
+        for name in FOOT_JOINTS[side]:
+            p = joints[:, INDEX[name]]
+            ground = np.nan_to_num(support.floor_at(p[:, :2]), nan=0.0)
+            h.append(p[:, 2] - ground - grounded[name])
+            v.append(np.linalg.norm(np.gradient(p[:, :2], axis=0), axis=1) * fps if len(p) > 1 else np.zeros(len(p)))
+        h, v = np.stack(h, 1), np.stack(v, 1)
+        low = h < CONTACT
+        height.append(h.min(1))
+        planted.append((low & (v < PLANT_SPEED)).any(1))
+        speed.append(np.where(low, v, np.inf).min(1))
+    return np.stack(height, 1), np.stack(planted, 1), np.stack(speed, 1)
+
+
+def _footfalls(planted: np.ndarray, joints: np.ndarray) -> list[tuple[int, int, np.ndarray]]:
+    """(frame, foot, xy) at the start of each planted run of 3 frames or more, in time order (gaps of
+    one or two frames inside a run are closed first)."""
+    falls = []
+    for foot, side in enumerate(("left", "right")):
+        flags = planted[:, foot].copy()
+        for a, b in true_runs(~flags):
+            if 0 < a and b < len(flags) and b - a <= 2:
+                flags[a:b] = True
+        xy = joints[:, [INDEX[n] for n in FOOT_JOINTS[side]], :2].mean(1)
+        for a, b in true_runs(flags):
+            if b - a >= 3:
+                falls.append((int(a), foot, np.median(xy[a:b], axis=0)))
+    return sorted(falls, key=lambda f: f[0])
+
+
+def _stretch(motion: Motion, joints: np.ndarray, a: int, b: int, feet_h: np.ndarray, planted: np.ndarray,
+             feet_v: np.ndarray) -> WalkStretch:
+    fps = motion.fps
+    pelvis = motion.trans[a:b].astype(np.float64)
+    vel = np.gradient(pelvis[:, :2], axis=0) * fps
+    speed = np.linalg.norm(vel, axis=1)
+    falls = _footfalls(planted[a:b], joints[a:b])
+    lengths = []
+    for (f0, k0, p0), (f1, k1, p1) in zip(falls, falls[1:]):
+        if k0 != k1:
+            d = pelvis[f1, :2] - pelvis[f0, :2]
+            lengths.append(abs(float(np.dot(p1 - p0, d / max(np.linalg.norm(d), 1e-9)))))
+    span = (falls[-1][0] - falls[0][0]) / fps if len(falls) > 1 else 0.0
+    cadence = (len(falls) - 1) / span if span > 0 else 0.0
+    lower = feet_h[a:b].argmin(1)
+    on_ground = feet_h[a:b][np.arange(b - a), lower] < CONTACT
+    slide = feet_v[a:b][np.arange(b - a), lower][on_ground]
+    lifts = sum(int(np.sum(np.diff((feet_h[a:b, k] > LIFT).astype(int)) == 1)) for k in range(2))
+    jerk = np.linalg.norm(np.diff(pelvis, 3, axis=0), axis=1) * fps ** 3 if b - a > 3 else np.zeros(1)
+    # Travel direction over half a second, so the sway of each step does not count as turning away.
+    travel = gaussian_filter1d(vel, fps / 6, axis=0, mode="nearest")
+    heading = heading_of(torch.from_numpy(_root_matrices(motion.rotations[a:b, 0]))).numpy()
+    off = np.degrees(np.abs(np.angle(np.exp(1j * (np.arctan2(travel[:, 1], travel[:, 0]) - heading)))))
+    judged = np.linalg.norm(travel, axis=1) > FACING_SPEED
+    return WalkStretch(a, b, (b - a) / fps, float(speed.mean()), float(np.median(lengths)) if lengths else math.nan,
+                       float(cadence), float(planted[a:b].any(1).mean()),
+                       float(slide.mean()) if len(slide) else 0.0, lifts / ((b - a) / fps), float(jerk.mean()),
+                       float(np.percentile(off[judged], 95)) if judged.any() else 0.0)
+
+
+def _root_matrices(rotvecs: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_rotvec(np.asarray(rotvecs, np.float64)).as_matrix()
+
+
+def _walking(motion: Motion) -> np.ndarray:
+    if len(motion) < 2:
+        return np.zeros(len(motion), bool)
+    speed = np.linalg.norm(np.gradient(motion.trans[:, :2].astype(np.float64), axis=0), axis=1) * motion.fps
+    return gaussian_filter1d(speed, motion.fps / 10, mode="nearest") > WALK_SPEED
+
+
+def _transitions(motion: Motion, joints: np.ndarray, stand_height: float, support: Support) -> list[Transition]:
+    """Up and down transitions at the anchors the motion's per-frame actions name (sit, lie, squat).
+
+    Settling in runs from the last frame at standing height to the pelvis coming to rest (within
+    SETTLE_MARGIN of where it ends, for good, REST_SECONDS before the end at least); getting up from the last frame the whole body is still
+    within STILL of its rest pose (a body sits up before its pelvis rises) to standing height."""
+    if motion.actions is None or len(motion) < 2:
+        return []
+    fps, z = motion.fps, motion.trans[:, 2].astype(np.float64)
+    z = z - np.nan_to_num(support.floor_at(motion.trans[:, :2]), nan=0.0)
+    drop = np.zeros(len(z))
+    drop[1:] = -np.diff(z) * fps
+    standing = z >= stand_height - STAND_MARGIN
+    labels = np.asarray(motion.actions).astype(str)
+    last, out = len(z) - 1, []
+    for a, b in _label_runs(labels):
+        action = labels[a]
+        if action not in DOWN:
+            continue
+        anchor = a if a == 0 else b - 1  # a run holds its anchor at its first frame when it starts the motion
+        if a > 0:
+            before = np.flatnonzero(standing[:b])
+            t0 = int(before[-1]) if len(before) else a
+            away = np.flatnonzero(np.abs(z[t0:] - z[anchor]) > SETTLE_MARGIN)
+            t1 = min(t0 + (int(away[-1]) + 1 if len(away) else 0), last)
+            settled = last - t1 >= REST_SECONDS * fps
+            out.append(Transition(DOWN[action], t0, t1, (t1 - t0) / fps, float(drop[t0:t1 + 1].max(initial=0.0)),
+                                  bool(settled)))
+        if b < len(z):
+            moved = np.linalg.norm(joints[:b] - joints[anchor], axis=-1).max(1) > STILL
+            still = np.flatnonzero(~moved)
+            t0 = int(still[-1]) if len(still) else a
+            up = np.flatnonzero(standing[t0:])
+            t1 = t0 + int(up[0]) if len(up) else last
+            out.append(Transition(UP[action], t0, t1, (t1 - t0) / fps, float(drop[t0:t1 + 1].max(initial=0.0)),
+                                  bool(len(up))))
+    return out
+
+
+def _label_runs(labels: np.ndarray) -> list[tuple[int, int]]:
+    edges = np.flatnonzero(labels[1:] != labels[:-1]) + 1
+    bounds = np.concatenate([[0], edges, [len(labels)]])
+    return list(zip(bounds[:-1].tolist(), bounds[1:].tolist()))
+
+
+def motion_quality(motion: Motion, support: Support | None = None,
+                   bounds: QualityBounds = QualityBounds()) -> MotionQuality:
+    """The report of one motion on `support` (an endless floor at z = 0 when None)."""
+    support = support or Support.flat()
+    skeleton = anny_body().skeleton(motion.phenotype)
+    stand = anny_body().standing_pelvis_height(motion.phenotype)
+    joints = joints_of(motion, skeleton)
+    grounded = dict(zip(("left_ankle", "right_ankle", "left_foot", "right_foot"), grounded_heights(skeleton, stand)))
+    feet_h, planted, feet_v = _feet(joints, grounded, support, motion.fps)
+    feet_under, body_under = _under(motion, support)
+    walking = _walking(motion)
+    stretches = [_stretch(motion, joints, a, b, feet_h, planted, feet_v) for a, b in true_runs(walking)
+                 if (b - a) / motion.fps >= STRETCH_SECONDS]
+    return MotionQuality(motion.fps, _steps(joints), _root_turn(motion), _steps(motion.trans.astype(np.float64)),
+                         feet_under, body_under, planted, stretches,
+                         _transitions(motion, joints, stand, support), bounds)

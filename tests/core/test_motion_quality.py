@@ -1,0 +1,179 @@
+"""The motion-quality report: what it sees (pops, spins, teleports, feet under a floor of any thickness,
+gliding walks, abrupt transitions), that the real clips pass it, and that an independent reader of the
+exported BVH measures the same."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial.transform import Rotation
+
+from core.body.anny_body import anny_body
+from core.body.skeleton import standing_root
+from core.data.deepmimic import reference_clips
+from core.data.motion import Motion
+from core.export.bvh import bvh_text
+from core.metrics.motion_quality import motion_quality
+from core.scene import labels as L
+from core.scene.scene import Scene
+from core.scene.support import Support
+
+FPS = 30.0
+
+
+def _slab_scene(thickness: float) -> Scene:
+    """A 4 m x 4 m floor slab whose top is at z = 0, `thickness` thick."""
+    lo, hi = np.array([-2.0, -2.0, -thickness]), np.array([2.0, 2.0, 0.0])
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6],
+                      [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    return Scene("slab", corners.astype(np.float32), faces.astype(np.int32), np.full(8, L.FLOOR, np.uint8))
+
+
+def _standing(frames: int = 90, speed: float = 0.0) -> Motion:
+    rot = np.zeros((frames, 22, 3))
+    rot[:, 0] = Rotation.from_matrix(standing_root(torch.tensor(0.0, dtype=torch.float64)).numpy()).as_rotvec()
+    trans = np.zeros((frames, 3))
+    trans[:, 0] = speed * np.arange(frames) / FPS
+    trans[:, 2] = anny_body().standing_pelvis_height()
+    return Motion(trans, rot, FPS, np.array(["stand"] * frames))
+
+
+def test_a_point_under_a_thin_floor_slab_is_under_the_floor():
+    support = Support.of_scene(_slab_scene(0.05), None)
+    depth = support.depth(np.array([[0.3, 0.2, -0.10], [0.3, 0.2, -0.02], [0.3, 0.2, 0.05]]))
+    assert depth == pytest.approx([0.10, 0.02, 0.0], abs=1e-4)
+
+
+def test_a_standing_body_is_clean_and_a_sunk_one_is_not():
+    support = Support.of_scene(_slab_scene(0.05), None)
+    still = motion_quality(_standing(), support)
+    assert still.pops.sum() == still.spins.sum() == still.teleports.sum() == 0
+    assert still.feet_under.max() < 0.01, "Anny's soles rest on the floor at the standing pelvis height"
+    sunk = _standing()
+    sunk.trans[:, 2] -= 0.10  # 10 cm down: through the 5 cm slab, where a signed distance reads "outside"
+    report = motion_quality(sunk, support)
+    assert report.feet_under.min() > 0.08
+    assert any("under their support" in f for f in report.failures())
+
+
+def test_pops_spins_and_teleports_are_found_on_their_frames():
+    m = _standing()
+    m.rotations[40, 0] = (Rotation.from_rotvec([0, 0, np.pi / 2]) * Rotation.from_rotvec(m.rotations[40, 0])).as_rotvec()
+    m.trans[60:, 1] += 0.3  # the whole body jumps 30 cm sideways at frame 60
+    q = motion_quality(m)
+    assert np.flatnonzero(q.spins).tolist() == [40, 41]
+    assert np.flatnonzero(q.teleports).tolist() == [60]
+    assert {40, 41, 60} <= set(np.flatnonzero(q.pops).tolist())
+    assert q.summary()["spins"] == 2
+
+
+def test_the_real_walks_meet_the_walking_bounds():
+    clips = reference_clips()
+    for name in ("walk", "walker_walk_forward"):
+        q = motion_quality(clips[name])
+        assert len(q.stretches) == 1, name
+        s = q.stretches[0]
+        b = q.bounds
+        assert b.step_length[0] <= s.step_length <= b.step_length[1], (name, s)
+        assert b.cadence[0] <= s.cadence <= b.cadence[1], (name, s)
+        assert s.planted_share >= b.planted_share, (name, s)
+        assert s.skate / FPS <= b.skate and s.facing_p95 <= b.facing_p95, (name, s)
+        assert q.pops.sum() == q.spins.sum() == q.teleports.sum() == 0, name
+
+
+def test_a_gliding_walk_fails_where_a_real_one_passes():
+    glide = _standing(120, speed=1.2)  # the pelvis moves at walking speed, the legs never step
+    q = motion_quality(glide)
+    assert len(q.stretches) == 1
+    s = q.stretches[0]
+    assert s.skate / FPS > 0.03 and not s.step_length >= 0.5
+    assert any("skate" in f for f in q.failures())
+
+
+def test_a_get_up_is_timed_from_the_first_movement_to_standing():
+    q = motion_quality(reference_clips()["getup_facedown"])
+    (t,) = q.transitions
+    assert t.kind == "get-up" and t.settled
+    assert 1.5 < t.seconds < 3.5 and t.fall_speed < q.bounds.fall_speed
+
+
+def test_a_sit_that_drops_is_a_fall_and_one_cut_off_does_not_settle():
+    m = _standing(60)
+    stand = m.trans[0, 2]
+    m.trans[30:, 2] = stand - 0.45  # onto a seat in one frame
+    m.actions = np.array(["stand"] * 30 + ["sit"] * 30)
+    (t,) = motion_quality(m).transitions
+    assert t.kind == "sit-down" and t.fall_speed > 10
+    m.trans[:, 2] = np.concatenate([np.full(30, stand), np.linspace(stand, stand - 0.3, 30)])  # still going down
+    (t,) = motion_quality(m).transitions
+    assert not t.settled
+
+
+def _read_bvh(text: str) -> tuple[np.ndarray, float]:
+    """An independent BVH reader: its own parse of the hierarchy and its own forward kinematics
+    (scipy's intrinsic Euler angles in each joint's channel order). (T, J, 3) joints, frame time."""
+    tokens = text.split()
+    parents, offsets, channels, stack, ends, i = [], [], [], [], [], 0
+    while tokens[i] != "MOTION":
+        t = tokens[i]
+        if t in ("ROOT", "JOINT"):
+            parents.append(stack[-1] if stack else -1)
+            ends.append(False)
+            i += 2
+        elif t == "End":
+            parents.append(stack[-1])
+            ends.append(True)
+            channels.append([])
+            i += 2
+        elif t == "{":
+            stack.append(len(parents) - 1)
+            i += 1
+        elif t == "}":
+            stack.pop()
+            i += 1
+        elif t == "OFFSET":
+            offsets.append([float(v) for v in tokens[i + 1:i + 4]])
+            i += 4
+        elif t == "CHANNELS":
+            n = int(tokens[i + 1])
+            channels.append(tokens[i + 2:i + 2 + n])
+            i += 2 + n
+        else:
+            i += 1
+    frames, dt = int(tokens[i + 2]), float(tokens[i + 5])
+    values = np.array(tokens[i + 6:], float).reshape(frames, -1)
+    joints = np.zeros((frames, len(parents), 3))
+    glob = [None] * len(parents)
+    col = 0
+    for j, (p, off, ch) in enumerate(zip(parents, offsets, channels)):
+        pos = np.zeros((frames, 3)) + off
+        rot_names = [c[0].lower() for c in ch if c.endswith("rotation")]
+        for c in ch:
+            if c.endswith("position"):
+                pos[:, "XYZ".index(c[0])] = values[:, col]
+                col += 1
+        angles = values[:, col:col + len(rot_names)]
+        col += len(rot_names)
+        local = Rotation.from_euler("".join(rot_names).upper(), angles, degrees=True) if rot_names else None
+        if p < 0:
+            joints[:, j], glob[j] = pos, local
+        else:
+            joints[:, j] = joints[:, p] + glob[p].apply(np.asarray(off, float) * np.ones((frames, 3)))
+            glob[j] = glob[p] * local if local is not None else glob[p]
+    return joints[:, ~np.array(ends)], dt
+
+
+def test_an_independent_bvh_reader_measures_the_same_pops_and_speeds():
+    m = reference_clips()["walk"]
+    m.rotations[50, 0] = (Rotation.from_rotvec([0, 0, 1.0]) * Rotation.from_rotvec(m.rotations[50, 0])).as_rotvec()
+    q = motion_quality(m)
+    joints, dt = _read_bvh(bvh_text(m, anny_body().skeleton(), 1.0))
+    assert joints.shape[1:] == (22, 3)
+    assert dt == pytest.approx(1 / FPS, rel=1e-4)
+    # BVH is Y-up: compare per-frame displacement, which no change of axes alters.
+    step = np.zeros(len(joints))
+    step[1:] = np.linalg.norm(np.diff(joints, axis=0), axis=-1).max(1)
+    assert np.abs(step - q.joint_step).max() < 1e-3
+    assert np.flatnonzero(q.pops).tolist() == np.flatnonzero(step * FPS > q.bounds.pop_speed).tolist()
