@@ -179,6 +179,22 @@ def world_pose(anchor: PlacedAnchor):
     return PoseAnchor(c.action, np.array([c.xy[0], c.xy[1], z]), aa)
 
 
+def walking_through(poses: list, paths: list[np.ndarray]) -> list:
+    """Walk anchors face along the way the body walks through them (the path arriving at them, or for
+    a first anchor the one leaving it): a walking pose's own facing means nothing, and meeting it
+    would make the body turn on the spot at full walking speed."""
+    out = list(poses)
+    for i, pose in enumerate(poses):
+        if pose.action != "walk" or not paths:
+            continue
+        path = np.asarray(paths[i - 1] if i > 0 else paths[0], float).reshape(-1, 2)
+        at = path[-1] if i > 0 else path[0]
+        ahead = path[-1] - path[max(0, len(path) - 3)] if i > 0 else path[min(len(path) - 1, 2)] - path[0]
+        if np.linalg.norm(ahead) > 1e-3 and np.linalg.norm(at - pose.trans[:2]) < 1.0:
+            out[i] = pose.facing(float(np.arctan2(ahead[1], ahead[0])))
+    return out
+
+
 def standing_spot(floor: np.ndarray, grid, anchor: PlacedAnchor) -> np.ndarray:
     """Where paths to and from this anchor meet the floor: the walkable cell of `floor` (the scene's
     main walkable region) nearest to the pelvis for floor actions, to the point in front of a seat, to
@@ -343,14 +359,14 @@ class Pipeline:
         from core.motion.postopt import postoptimise
 
         s, out = request.motion, []
-        poses = [world_pose(a) for a in anchors]
+        poses = walking_through([world_pose(a) for a in anchors], [p.points for p in paths])
         for i, path in enumerate(paths):
             self._guard(check)
             self._report("motion", i, len(paths), f"segment {i + 1} of {len(paths)}")
             motions = complete(self.motion_scene, poses[i], poses[i + 1], path.points, self.models.motion,
                                samples=s.samples, seed=s.seed + i, refine=request.refine_paths, phenotype=request.body)
             if request.optimise_motion:
-                motions = [postoptimise(m, self.placement.sdf, poses[i], poses[i + 1], path=path.points)
+                motions = [postoptimise(m, self.motion_scene.support, poses[i], poses[i + 1], path=path.points)
                            for m in motions]
             out.append(motions)
         self._report("motion", len(paths), len(paths))

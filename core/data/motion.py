@@ -31,12 +31,17 @@ class Motion:
     fps: float = FPS
     actions: np.ndarray | None = None  # (T,) str, the action each frame belongs to
     meta: dict = field(default_factory=dict)
+    # (T, 4) how likely each foot joint (left / right ankle, left / right toe) is on the ground, where a
+    # model predicted it; the clean-up pins those feet. Not written to files.
+    contacts: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.trans = np.asarray(self.trans, np.float32)
         self.rotations = np.asarray(self.rotations, np.float32)
         if self.trans.ndim != 2 or self.trans.shape[1] != 3 or self.rotations.shape != (len(self.trans), NUM_JOINTS, 3):
             raise ValueError(f"motion shapes disagree: trans {self.trans.shape}, rotations {self.rotations.shape}")
+        if self.contacts is not None and np.shape(self.contacts) != (len(self.trans), 4):
+            raise ValueError(f"motion contacts are {np.shape(self.contacts)}, not ({len(self.trans)}, 4)")
 
     def __len__(self) -> int:
         return len(self.trans)

@@ -27,13 +27,15 @@ from core.body.model import Phenotype
 from core.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle, matrix_to_rot6d
 from core.body.skeleton import heading_of, standing_root
 from core.data.motion import FPS, Motion
+from core.motion.heading import steady_heading
 from core.motion.encoding import (MAX_FRAMES, PoseAnchor, SegmentFrame, action_index, anchor_features, decode_body,
                                   decode_root, path_features, path_length, resample_polyline, scene_points,
-                                  straight_trajectory, token_count, upsample)
+                                  straight_trajectory, token_count, upsample, upsample_rotations)
 from core.motion.model import MotionModel
 from core.motion.postopt import match_ends
 from core.scene.scene import Scene
 from core.scene.sdf_grid import SDFGrid
+from core.scene.support import Support
 
 WALKING = 0.3  # m/s of pelvis speed above which a frame is labelled "walk"
 JOIN_BLEND = 15  # frames over which a chained piece eases onto the pose the previous one ended in
@@ -41,7 +43,7 @@ JOIN_BLEND = 15  # frames over which a chained piece eases onto the pose the pre
 
 @dataclass
 class MotionScene:
-    """What stage 3 reads from a scene: surface points for the PointNets, the SDF for the clean-up."""
+    """What stage 3 reads from a scene: surface points for the PointNets, the SDF and floor for the clean-up."""
 
     scene: Scene
     sdf_grid: SDFGrid | None = None
@@ -57,6 +59,11 @@ class MotionScene:
 
             self.sdf_grid = SDFGrid.build(SceneQueries(self.scene))
         return self.sdf_grid
+
+    @cached_property
+    def support(self) -> Support:
+        """The SDF with the floor seen from above: what the clean-up and every quality figure read."""
+        return Support.of_scene(self.scene, self.sdf)
 
 
 def _heading(anchor: PoseAnchor) -> float:
@@ -108,15 +115,18 @@ def _batch(conds: list[dict]) -> dict[str, torch.Tensor]:
     return {k: torch.from_numpy(np.stack([c[k] for c in conds])) for k in conds[0] if k != "frame"}
 
 
-def _to_motions(root: torch.Tensor, body: torch.Tensor, frames: int, segment: SegmentFrame | list) -> list[Motion]:
-    """Raw token features (S, N, 9/126) -> S world motions of `frames` frames."""
+def _to_motions(root: torch.Tensor, body: torch.Tensor, frames: int, segment: SegmentFrame | list,
+                contacts: torch.Tensor | None = None) -> list[Motion]:
+    """Raw token features (S, N, 9/126) and contact probabilities (S, N, 4) -> S world motions of
+    `frames` frames."""
     out = []
     for s in range(len(root)):
         f = segment[s] if isinstance(segment, list) else segment
-        r, b = upsample(root[s], frames).double(), upsample(body[s], frames).double()
+        r, b = root[s].double(), body[s].double()
         trans, orient = decode_root(r)
-        rot = torch.cat([(f.turn(1) @ orient)[:, None], decode_body(b)], 1)
-        out.append(Motion(f.trans_to_world(trans.numpy()), matrix_to_axis_angle(rot).numpy(), FPS))
+        rot = upsample_rotations(torch.cat([(f.turn(1) @ orient)[:, None], decode_body(b)], 1), frames)
+        out.append(Motion(f.trans_to_world(upsample(trans, frames).numpy()), matrix_to_axis_angle(rot).numpy(), FPS,
+                          contacts=None if contacts is None else upsample(contacts[s], frames).numpy()))
     return out
 
 
@@ -183,17 +193,20 @@ def complete(ms: MotionScene, start: PoseAnchor, end: PoseAnchor, path: np.ndarr
         last = j == len(pieces) - 1
         target = end if last else PoseAnchor("walk", np.array([*piece[-1], 0.0]), end.rotations)
         conds = [condition(ms, a, target, piece, n, model, rng, end_known=last) for a in starts]
-        root, body = model.sample(_batch(conds), generator, refine=refine)
-        motions = _to_motions(root, body, n, [c["frame"] for c in conds])
+        root, body, contacts = model.sample(_batch(conds), generator, refine=refine)
+        motions = _to_motions(root, body, n, [c["frame"] for c in conds], contacts)
         for s, m in enumerate(motions):
             if j:  # continue exactly where the previous piece stopped (its last frame is this one's first)
                 m = match_ends(m, starts[s], None, JOIN_BLEND)
-                m = Motion(m.trans[1:], m.rotations[1:], m.fps)
+                m = Motion(m.trans[1:], m.rotations[1:], m.fps, contacts=None if m.contacts is None else m.contacts[1:])
             parts[s].append(m)
         starts = [PoseAnchor.of_frame(p[-1], len(p[-1]) - 1, "walk") for p in parts]
     out = []
     for s in range(samples):
-        m = Motion(np.concatenate([p.trans for p in parts[s]]), np.concatenate([p.rotations for p in parts[s]]), FPS)
+        known = all(p.contacts is not None for p in parts[s])
+        m = steady_heading(Motion(np.concatenate([p.trans for p in parts[s]]),
+                                  np.concatenate([p.rotations for p in parts[s]]), FPS,
+                                  contacts=np.concatenate([p.contacts for p in parts[s]]) if known else None))
         m.actions = _label(m, start.action, end.action)
         m.trans[:, 2] *= ratio
         m.meta = {"generator": "core.motion.complete", "refined": refine, "seed": seed, "sample": s,

@@ -16,10 +16,10 @@ import numpy as np
 import torch
 
 from core.anchors.local_scene import ScenePoints
-from core.body.rotations import axis_angle_to_matrix, matrix_to_rot6d, rot6d_to_matrix, rotation_z
-from core.body.skeleton import NUM_JOINTS
+from core.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle, matrix_to_rot6d, rot6d_to_matrix, rotation_z
+from core.body.skeleton import NUM_JOINTS, heading_of
 from core.data.actions import ACTION_TABLE, ACTIONS
-from core.data.motion import Motion
+from core.data.motion import FPS, Motion
 from core.scene import labels as L
 
 STRIDE = 3  # frames per token: 10 tokens a second keeps a 12 s segment at 121 tokens
@@ -29,6 +29,8 @@ BODY_FEATURES = 6 * (NUM_JOINTS - 1)
 ANCHOR_FEATURES = 3 + 6 * NUM_JOINTS + 1  # pelvis position, 22 rotations, "pose known" flag
 PATH_FEATURES = 4  # x, y, tangent cos, sin
 POINT_FEATURES = 4  # x, y, z in the segment frame, on-a-surface-the-end-action-rests-on flag
+MOTION_FEATURES = 4  # per token: forward, sideways and vertical speed in the body's frame (m/s), turn rate (rad/s)
+FOOT_CONTACTS = 4  # left ankle, right ankle, left toe, right toe on the ground
 PATH_SPACING = 0.4  # m between the vertices of a path derived from a motion (like a planned polyline)
 
 
@@ -39,6 +41,14 @@ class PoseAnchor:
     action: str
     trans: np.ndarray  # (3,) pelvis, world
     rotations: np.ndarray  # (22, 3) axis-angle, [0] root_orient
+
+    def facing(self, heading: float) -> "PoseAnchor":
+        """The same pose turned about the vertical through its pelvis to face `heading` (rad)."""
+        rot = axis_angle_to_matrix(torch.from_numpy(np.asarray(self.rotations, np.float64)))
+        turn = rotation_z(torch.tensor(heading - float(heading_of(rot[0])), dtype=torch.float64))
+        rotations = np.asarray(self.rotations, np.float64).copy()
+        rotations[0] = matrix_to_axis_angle(turn @ rot[0]).numpy()
+        return PoseAnchor(self.action, self.trans, rotations)
 
     @classmethod
     def of_frame(cls, motion: Motion, frame: int, action: str | None = None) -> "PoseAnchor":
@@ -107,6 +117,25 @@ def motion_tokens(motion: Motion, frame: SegmentFrame, tokens: int) -> tuple[np.
 def decode_root(root: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """(..., 9) -> pelvis position (..., 3) and root orientation (..., 3, 3)."""
     return root[..., :3], rot6d_to_matrix(root[..., 3:9])
+
+
+def trajectory_motion(root: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Raw (B, N, 9) root tokens -> (B, N, MOTION_FEATURES): how fast the pelvis moves forward, sideways
+    and up in the body's own frame, and how fast the body turns, at each real token (central
+    differences; one-sided at the ends of each sequence)."""
+    trans, orient = decode_root(root)
+    heading = heading_of(orient)
+    delta = torch.cat([trans[:, 1:] - trans[:, :-1],
+                       torch.remainder(heading[:, 1:] - heading[:, :-1] + math.pi, 2 * math.pi)[..., None] - math.pi],
+                      -1)  # (B, N-1, 4): dx, dy, dz, dheading between tokens
+    pair = (mask[:, 1:] & mask[:, :-1]).to(delta)[..., None]
+    delta = delta * pair
+    zero, none = torch.zeros_like(delta[:, :1]), torch.zeros_like(pair[:, :1])
+    ahead, behind = torch.cat([delta, zero], 1), torch.cat([zero, delta], 1)
+    count = torch.cat([pair, none], 1) + torch.cat([none, pair], 1)
+    d = (ahead + behind) / count.clamp_min(1.0) * (FPS / STRIDE)  # per second
+    c, s = torch.cos(heading), torch.sin(heading)
+    return torch.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], d[..., 2], d[..., 3]], -1)
 
 
 def decode_body(body: torch.Tensor) -> torch.Tensor:
@@ -235,10 +264,26 @@ def pad(sequences: list[np.ndarray], length: int | None = None) -> tuple[np.ndar
     return out, mask
 
 
-def upsample(tokens: torch.Tensor, frames: int) -> torch.Tensor:
-    """(n, F) token features -> (frames, F), linear in time (6D parts are re-orthonormalised on decoding)."""
-    t = torch.from_numpy(token_frames(frames, len(tokens)).astype(np.float32))
+def _between_tokens(frames: int, tokens: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """For each output frame, the token before it and how far (0..1) it is on to the next one."""
+    t = torch.from_numpy(token_frames(frames, tokens).astype(np.float32))
     f = torch.arange(frames, dtype=torch.float32)
-    hi = torch.searchsorted(t, f).clamp(1, len(t) - 1)
-    w = ((f - t[hi - 1]) / (t[hi] - t[hi - 1]).clamp_min(1e-6)).clamp(0, 1)[:, None]
-    return tokens[hi - 1] * (1 - w) + tokens[hi] * w
+    hi = torch.searchsorted(t, f).clamp(1, tokens - 1)
+    w = ((f - t[hi - 1]) / (t[hi] - t[hi - 1]).clamp_min(1e-6)).clamp(0, 1)
+    return hi - 1, w
+
+
+def upsample(tokens: torch.Tensor, frames: int) -> torch.Tensor:
+    """(n, F) token features -> (frames, F), linear in time."""
+    lo, w = _between_tokens(frames, len(tokens))
+    w = w[:, None].to(tokens)
+    return tokens[lo] * (1 - w) + tokens[lo + 1] * w
+
+
+def upsample_rotations(tokens: torch.Tensor, frames: int) -> torch.Tensor:
+    """(n, J, 3, 3) rotations -> (frames, J, 3, 3), each between its two tokens along the shortest arc
+    (a blend of 6D features would cut through the middle of a large turn and snap at the end of it)."""
+    lo, w = _between_tokens(frames, len(tokens))
+    a, b = tokens[lo], tokens[lo + 1]
+    step = matrix_to_axis_angle(a.transpose(-1, -2) @ b) * w.to(tokens)[:, None, None]
+    return a @ axis_angle_to_matrix(step)

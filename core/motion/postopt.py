@@ -11,8 +11,8 @@ and a hand or knee may graze furniture. In order:
    lowers a body that floats above everything onto its support (nobody in these motions jumps: some
    part of a body always rests on the floor, a seat or a bed); a body is never lifted off what it was
    on. The arms take no part: a hand on a table or in a wall does not carry or move a body;
-2. foot planting: while an ankle (or toe) is within reach of the floor, it is pinned where it
-   stands, and the leg is re-solved with the analytic leg IK (core.data.legik), swinging from where
+2. foot planting: while an ankle (or toe) is on the floor (the network's predicted contacts where it
+   gives them, else low and slow), it is pinned where it stands, and the leg is re-solved with the analytic leg IK (core.data.legik), swinging from where
    it is; the end frames (the anchors) keep their legs, and the change eases in from them.
    After planting, a second push-out (the same, from the planted pose) takes out what the re-solved
    legs put into the scene.
@@ -41,9 +41,10 @@ from core.body.clearance import ClearanceConfig, back_towards_body, clear_limbs,
 from core.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from core.data.legik import Leg, flat_ankle_height, leg_ik
 from core.data.motion import Motion
-from core.metrics.physical import CONTACT_TOLERANCE
+from core.metrics.physical import CONTACT_TOLERANCE, FOOT_JOINTS
 from core.motion.encoding import PoseAnchor
-from core.scene.sdf_grid import SDFGrid
+from core.runs import true_runs
+from core.scene.sdf_grid import Field
 
 PUSH_EVERY = 2  # every 2nd trunk and leg vertex of the scoring mesh (~430) finds what the body is inside of
 STRAIGHT_KNEE = 0.01  # m off the hip-ankle line: a knee nearer it is straight, and bends towards the front
@@ -78,6 +79,7 @@ class PostOptConfig:
     drift: float = 0.25  # m a low foot may glide before it is planted afresh
     clearance: float = CONTACT_TOLERANCE + 0.01  # m a swinging foot is lifted above its flat height
     stance_speed: float = 0.035  # m per frame: a low foot slower than this stands (a swinging one is faster)
+    contact_reach: float = 0.08  # m above its flat height within which a foot the network says is down is pinned
     # A motion's deep vertices come all the way out (what that lifts off its support the settle lowers again);
     # an anchor's keep the margin, as nothing settles it after. Twice the anchors' step: an upper arm pressed
     # into a mattress next to the shoulder, its pivot, came out too slowly to get under 3 cm.
@@ -102,7 +104,7 @@ def match_ends(motion: Motion, start: PoseAnchor | None, end: PoseAnchor | None,
         delta = matrix_to_axis_angle(target @ rot[frame].transpose(-1, -2))  # (22, 3)
         step = axis_angle_to_matrix(delta[None] * torch.from_numpy(w)[:, None, None])
         rot = step @ rot
-    out = Motion(trans, matrix_to_axis_angle(rot).numpy(), motion.fps, motion.actions, motion.meta)
+    out = replace(motion, trans=trans, rotations=matrix_to_axis_angle(rot).numpy())
     if start is not None:
         out.trans[0], out.rotations[0] = start.trans, start.rotations
     if end is not None:
@@ -119,7 +121,7 @@ def nearest_on_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
     return q[np.arange(len(points)), best]
 
 
-def _over_furniture(sdf: SDFGrid, xy: np.ndarray) -> np.ndarray:
+def _over_furniture(sdf: Field, xy: np.ndarray) -> np.ndarray:
     k = len(FURNITURE_PROBE)
     heights = np.broadcast_to(np.array(FURNITURE_PROBE)[None, :, None], (len(xy), k, 1))
     probes = np.concatenate([np.repeat(xy[:, None], k, 1), heights], axis=-1)
@@ -127,7 +129,7 @@ def _over_furniture(sdf: SDFGrid, xy: np.ndarray) -> np.ndarray:
         return (sdf(torch.from_numpy(probes).float()) < 0).any(1).numpy()
 
 
-def keep_to_path(motion: Motion, path: np.ndarray, sdf: SDFGrid | None, cfg: PostOptConfig) -> Motion:
+def keep_to_path(motion: Motion, path: np.ndarray, sdf: Field | None, cfg: PostOptConfig) -> Motion:
     """Pull the pelvis back to within cfg.corridor of the (K, 2) planned path, joined to both ends,
     where it is near the scene (a pelvis clear of everything by cfg.corridor_clear harms nothing where
     it is) and not over furniture."""
@@ -145,7 +147,7 @@ def keep_to_path(motion: Motion, path: np.ndarray, sdf: SDFGrid | None, cfg: Pos
             break
         pull = gaussian_filter1d(-off / np.maximum(dist, 1e-9) * excess, cfg.corridor_smooth, axis=0, mode="nearest")
         trans[:, :2] += pull
-    return Motion(trans, motion.rotations, motion.fps, motion.actions, motion.meta)
+    return replace(motion, trans=trans)
 
 
 def _smoothing(n: int, cfg: PostOptConfig) -> np.ndarray:
@@ -154,7 +156,7 @@ def _smoothing(n: int, cfg: PostOptConfig) -> np.ndarray:
     return cfg.push_rest * np.eye(n) + cfg.push_smooth * d1.T @ d1 + cfg.push_accel * d2.T @ d2
 
 
-def push_out(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
+def push_out(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
     """Shift the pelvis per frame (smoothly, ends fixed) until the body's vertices leave the scene, and
     lower a body that floats above everything onto its support.
 
@@ -235,13 +237,7 @@ def push_out(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
         if norm.max() < 1e-4:
             break
     d = best[1]
-    return Motion(motion.trans + d, motion.rotations, motion.fps, motion.actions, motion.meta)
-
-
-def true_runs(flags: np.ndarray) -> list[tuple[int, int]]:
-    """[start, stop) of each run of True."""
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], flags.astype(int), [0]])))
-    return list(zip(edges[::2], edges[1::2]))
+    return replace(motion, trans=motion.trans + d)
 
 
 def _pins(points: np.ndarray, low: np.ndarray, cfg: PostOptConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -305,6 +301,15 @@ class _Foot:
         return np.maximum(self.a_w, self.t_w)
 
 
+def _stance(points: np.ndarray, floor: float, contacts: np.ndarray | None, joint: int,
+            cfg: PostOptConfig) -> np.ndarray:
+    """(N,) frames in which a foot joint stands: where the network said it is on the ground and it is
+    within reach of the floor, or, for a motion that says nothing, where it is low and slow."""
+    if contacts is not None:
+        return (contacts[:, joint] > 0.5) & (points[:, 2] < floor + cfg.contact_reach)
+    return (points[:, 2] < floor + cfg.stance_height) & (_speed(points) < cfg.stance_speed)
+
+
 def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
     """Pin each foot while it is in stance and re-solve its leg."""
     skel = anny_body().skeleton(motion.phenotype)
@@ -318,8 +323,8 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         leg = Leg.of(skel, side)
         ankle, toe = joints[:, leg.ankle], joints[:, leg.foot]
         toe_floor = ankle_floor + (skel.offsets.double().numpy()[leg.foot][1])
-        ankle_low = (ankle[:, 2] < ankle_floor + cfg.stance_height) & (_speed(ankle) < cfg.stance_speed)
-        toe_low = (toe[:, 2] < toe_floor + cfg.stance_height) & (_speed(toe) < cfg.stance_speed)
+        ankle_low = _stance(ankle, ankle_floor, motion.contacts, FOOT_JOINTS.index(f"{side}_ankle"), cfg)
+        toe_low = _stance(toe, toe_floor, motion.contacts, FOOT_JOINTS.index(f"{side}_foot"), cfg)
         feet.append(_Foot(leg, ankle, toe, glob[:, leg.ankle], *_pins(ankle, ankle_low, cfg),
                           *_pins(toe, toe_low, cfg)))
     forward = glob[:, 0, :, 2].copy()
@@ -356,10 +361,10 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         rot[:, leg.hip], rot[:, leg.knee], rot[:, leg.ankle] = leg_ik(leg, rot[:, 0], trans, target, g_ankle, knee,
                                                                       keep=(rot[:, leg.hip], rot[:, leg.knee]))
     rotations = matrix_to_axis_angle(torch.from_numpy(rot)).numpy()
-    return Motion(trans, rotations, motion.fps, motion.actions, motion.meta)
+    return replace(motion, trans=trans, rotations=rotations)
 
 
-def postoptimise(motion: Motion, sdf: SDFGrid | None, start: PoseAnchor | None, end: PoseAnchor | None,
+def postoptimise(motion: Motion, sdf: Field | None, start: PoseAnchor | None, end: PoseAnchor | None,
                  cfg: PostOptConfig = PostOptConfig(), path: np.ndarray | None = None) -> Motion:
     """The clean-up in order: the path corridor (when the planned path is given), push-out (when an
     SDF is given), foot planting, exact ends, bend-out and settle (with an SDF)."""
@@ -377,7 +382,7 @@ def postoptimise(motion: Motion, sdf: SDFGrid | None, start: PoseAnchor | None, 
     return settle(bend_out(out, sdf, start is not None, end is not None, cfg), sdf, cfg)
 
 
-def settle(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
+def settle(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
     """Lower the frames that still float more than float_tolerance to settle_to above what is nearest,
     smoothly, the ends fixed; never further down than the nearest vertex is from the scene (a distance
     field's value is at most the vertical gap), so nothing goes in. What is nearest may be beside the body
@@ -396,10 +401,10 @@ def settle(motion: Motion, sdf: SDFGrid, cfg: PostOptConfig) -> Motion:
         drop = np.minimum(np.maximum(clear - cfg.float_target, 0.0), drop)
         drop[[0, -1]] = 0.0
         trans[:, 2] -= drop
-    return Motion(trans, motion.rotations, motion.fps, motion.actions, motion.meta)
+    return replace(motion, trans=trans)
 
 
-def bend_out(motion: Motion, sdf: SDFGrid, fix_first: bool, fix_last: bool, cfg: PostOptConfig) -> Motion:
+def bend_out(motion: Motion, sdf: Field, fix_first: bool, fix_last: bool, cfg: PostOptConfig) -> Motion:
     """The limbs still inside the scene bent out of it (core.body.clearance); fixed ends stay as they are."""
     fixed = np.zeros(len(motion), bool)
     fixed[0], fixed[-1] = fix_first, fix_last
@@ -409,5 +414,5 @@ def bend_out(motion: Motion, sdf: SDFGrid, fix_first: bool, fix_last: bool, cfg:
     rotations = motion.rotations.copy()
     changed = np.flatnonzero(np.abs(bent - rot).reshape(len(motion), -1).max(1) > 0)
     rotations[changed] = matrix_to_axis_angle(torch.from_numpy(bent[changed]).double()).numpy()
-    return Motion(motion.trans, rotations, motion.fps, motion.actions, motion.meta)
+    return replace(motion, rotations=rotations)
 

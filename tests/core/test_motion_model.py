@@ -116,7 +116,7 @@ def test_postopt_matches_the_anchors(trained, motions):
     skel = anny_body().skeleton()
     j = joints_of(out, skel)
     anchors = joints_of(replace(out, trans=np.stack([start.trans, end.trans]),
-                                rotations=np.stack([start.rotations, end.rotations]), actions=None), skel)
+                                rotations=np.stack([start.rotations, end.rotations]), actions=None, contacts=None), skel)
     assert np.linalg.norm(j[[0, -1]] - anchors, axis=-1).max() < 0.02
     assert len(out) == len(m) and np.isfinite(out.rotations).all()
 
@@ -129,7 +129,7 @@ def test_raw_output_is_held_to_the_anchors(trained, motions):
     skel = anny_body().skeleton()
     j = joints_of(m, skel)
     anchors = joints_of(replace(m, trans=np.stack([start.trans, end.trans]),
-                                rotations=np.stack([start.rotations, end.rotations]), actions=None), skel)
+                                rotations=np.stack([start.rotations, end.rotations]), actions=None, contacts=None), skel)
     assert np.linalg.norm(j[[0, -1]] - anchors, axis=-1).max() < 0.02
 
 

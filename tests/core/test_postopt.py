@@ -186,3 +186,17 @@ def test_settling_lowers_what_still_floats_without_putting_anything_in(floor):
     assert after.max_float < 0.02 and after.max_sink < 0.005
     assert np.array_equal(out.trans[[0, -1]], m.trans[[0, -1]]) and np.array_equal(out.rotations, m.rotations)
     assert np.abs(np.diff(out.trans[:, 2], 2)).max() < 0.01  # lowered smoothly
+
+
+def test_the_seed_whose_toes_went_under_the_floor_slab_keeps_them_above_it():
+    """studio, sit -> stand -> walk, seed 5: standing up, its toes had gone 10.6 cm under the 5 cm floor
+    slab, where the signed distance reads "outside"; the clean-up now reads the floor from above."""
+    from core.metrics.motion_quality import motion_quality
+    from core.pipeline import Pipeline, Request
+    from core.scene.builtin import resolve_scene
+
+    pipeline = Pipeline(resolve_scene("studio"))
+    motion = pipeline.run(Request.of("sit,stand,walk", seed=5, samples=1, optimise_motion=True)).motion
+    q = motion_quality(motion, pipeline.motion_scene.support)
+    assert q.feet_under.max() <= q.bounds.feet_under_max, f"{q.feet_under.max():.3f} m at frame {q.feet_under.argmax()}"
+    assert q.sinks.mean() <= 0.005
