@@ -56,6 +56,8 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("model", choices=(*TRAINERS, "all"),
                    help="; ".join(f"{k}: {v[2]}" for k, v in TRAINERS.items()) + "; all: every one in turn")
     t.add_argument("--quick", action="store_true", help="a tiny run in seconds (for tests and smoke checks)")
+    t.add_argument("--long", action="store_true",
+                   help="motion only: the hours-long recipe, resumed from its last epoch when run again")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--out", default=None, help="output folder (default: assets/models, the shipped checkpoints)")
 
@@ -77,7 +79,8 @@ def _parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("eval", help="reproduce the paper's tables on unseen (test-seed) procedural rooms")
     e.add_argument("--table", choices=(*TABLES, "all"), required=True,
-                   help="1 anchors, 2 paths, 3 motion; all: every table and figures, with --out report.md")
+                   help="1 anchors, 2 paths, 3 motion; quality: synth's motion quality on the built-in scenes "
+                        "(--scenes of them x --samples seeds); all: the paper's tables and figures, with --out report.md")
     e.add_argument("--out", default=None, help="with --table all: the Markdown report to write")
     e.add_argument("--scenes", type=int, default=None, help="how many test rooms (default: each table's own)")
     e.add_argument("--samples", type=int, default=None, help="samples per action / start-goal pair")
@@ -281,7 +284,8 @@ def _train_one(name: str, args: argparse.Namespace) -> None:
                   flush=True)
 
     t0 = time.perf_counter()
-    result = getattr(module, fn_name)(out, quick=args.quick, seed=args.seed, progress=progress)
+    extra = {"long": True} if getattr(args, "long", False) and name == "motion" else {}
+    result = getattr(module, fn_name)(out, quick=args.quick, seed=args.seed, progress=progress, **extra)
     if sys.stderr.isatty():
         print(file=sys.stderr)
     print(f"{out}  ({result.steps} steps, {result.seconds:.0f} s training, {time.perf_counter() - t0:.0f} s "
@@ -293,6 +297,7 @@ TABLES = {
     "1": ("core.anchors.evaluate", "table1"),
     "2": ("core.planning.evaluate", "table2"),
     "3": ("core.motion.evaluate", "table3"),
+    "quality": ("app.quality_sweep", "quality_table"),
 }
 
 

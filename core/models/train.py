@@ -56,6 +56,10 @@ class TrainConfig:
     warmup_steps: int = 0  # linear learning-rate warm-up
     grad_clip: float | None = 1.0  # max global gradient norm; None disables clipping
     drop_last: bool = False  # drop the last incomplete batch of each epoch (tensor data only)
+    # A file the run's whole state (weights, optimiser, schedule, epoch, history) is written to at every
+    # epoch end and resumed from when it exists: a recipe longer than one sitting goes on where it stopped
+    # (`max_minutes` then bounds each sitting). A resumed run sees other batch orders than an unbroken one.
+    resume: str | None = None
 
 
 @dataclass
@@ -163,10 +167,13 @@ def train(model: nn.Module, loss_fn: LossFn, data, config: TrainConfig,
     result = TrainResult()
     start = time.perf_counter()
     deadline = start + 60 * config.max_minutes if config.max_minutes is not None else math.inf
-    step = 0
+    first_epoch, step, done_before = _resume(config, model, optimiser, schedule, result)
+    if first_epoch:
+        torch.manual_seed(config.seed + first_epoch)
+        shuffle.manual_seed(config.seed + first_epoch)
     model.train()
     try:
-        for epoch in range(config.epochs):
+        for epoch in range(first_epoch, config.epochs):
             sums: dict[str, float] = {}
             count = 0
             for batch in _epoch_batches(data, config, shuffle):
@@ -193,6 +200,9 @@ def train(model: nn.Module, loss_fn: LossFn, data, config: TrainConfig,
                     break
             if count:
                 result.history.append({k: v / count for k, v in sums.items()})
+            if config.resume and not result.stopped_early:
+                _save_state(config.resume, model, optimiser, schedule, epoch + 1, step, result,
+                            done_before + time.perf_counter() - start)
             if progress:
                 progress({"epoch": epoch, "epochs": config.epochs, "step": step, "total_steps": total,
                           "end_of_epoch": True, "seconds": time.perf_counter() - start, "terms": result.final})
@@ -200,9 +210,34 @@ def train(model: nn.Module, loss_fn: LossFn, data, config: TrainConfig,
                 break
     finally:
         model.eval()
-    result.seconds = time.perf_counter() - start
+    result.seconds = done_before + time.perf_counter() - start
     result.steps = step
     return result
+
+
+def _save_state(path: str, model: nn.Module, optimiser, schedule, epoch: int, step: int, result: TrainResult,
+                seconds: float) -> None:
+    buf = io.BytesIO()
+    torch.save({"model": model.state_dict(), "optimiser": optimiser.state_dict(), "schedule": schedule.state_dict(),
+                "epoch": epoch, "step": step, "seconds": seconds, "history": json.dumps(result.history)}, buf)
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    write_atomically({Path(path): buf.getvalue()})
+
+
+def _resume(config: TrainConfig, model: nn.Module, optimiser, schedule, result: TrainResult) -> tuple[int, int, float]:
+    """(first epoch, step, seconds trained before) from config.resume when it holds a run's state."""
+    if not config.resume or not Path(config.resume).is_file():
+        return 0, 0, 0.0
+    try:
+        state = torch.load(io.BytesIO(Path(config.resume).read_bytes()), map_location="cpu", weights_only=True)
+        model.load_state_dict(state["model"])
+        optimiser.load_state_dict(state["optimiser"])
+        schedule.load_state_dict(state["schedule"])
+        result.history = json.loads(state["history"])
+    except Exception as exc:  # a state of another model or recipe, or a torn file: start afresh
+        raise UserError(f"cannot resume training from {config.resume} ({_short(exc)}); delete it to start "
+                        "afresh.") from None
+    return int(state["epoch"]), int(state["step"]), float(state["seconds"])
 
 
 # --- checkpoints --------------------------------------------------------------------------------

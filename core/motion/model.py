@@ -12,7 +12,9 @@ During training the refiner reconstructs the true trajectory from its posterior,
 reads either that reconstruction (gradients flow back into the refiner) or, for a share of the batch,
 the true trajectory, so it learns to follow a good trajectory before the refiner makes them. Losses:
 feature reconstruction of both (normalised 6D + pelvis), forward-kinematics joint positions and
-their frame-to-frame motion (what keeps feet from sliding), and the two KL terms, warmed up.
+their frame-to-frame motion (what keeps feet from sliding), and the two KL terms, warmed up. A model
+configured with `contacts` also learns which foot joints are on the ground (cross-entropy against the
+data's: low and slow at that token), which the clean-up pins.
 """
 
 from __future__ import annotations
@@ -23,17 +25,20 @@ import torch
 from torch import nn
 
 from core.body.rotations import matrix_to_rot6d
-from core.body.skeleton import NUM_JOINTS, Skeleton, standing_root
+from core.body.skeleton import INDEX, NUM_JOINTS, Skeleton, standing_root
 from core.data.actions import ACTIONS
 from core.models.train import TrainState
-from core.motion.encoding import (BODY_FEATURES, MAX_FRAMES, ROOT_FEATURES, STRIDE, decode_body, decode_root,
-                                  token_count)
+from core.metrics.physical import FOOT_JOINTS, grounded_heights
+from core.motion.encoding import (BODY_FEATURES, FOOT_CONTACTS, MAX_FRAMES, ROOT_FEATURES, STRIDE, decode_body,
+                                  decode_root, token_count, trajectory_motion)
 from core.motion.layers import kl_divergence
 from core.motion.path_refiner import PathRefiner
 from core.motion.synthesizer import MotionSynthesizer
 
 REBUILD = "scenemotion train motion"
 EASE = 0.6  # share of the time getting up (settling) takes in which the pelvis rises to (leaves) standing
+CONTACT_HEIGHT = 0.03  # m over its flat-standing height: a foot joint this low may be on the ground...
+CONTACT_SLIDE = 0.07  # m per token (0.7 m/s): ...when it also moves slower than this
 
 
 @dataclass
@@ -51,6 +56,9 @@ class MotionConfig:
     w_body: float = 1.0
     w_joints: float = 4.0  # per metre, mean joint distance
     w_velocity: float = 20.0  # per metre, mean error of joint displacement between tokens
+    w_contact: float = 1.0  # per nat of foot-contact cross-entropy
+    trajectory_motion: bool = False  # the synthesizer reads the trajectory's speed and turn rate per token
+    contacts: bool = False  # the synthesizer also predicts the foot joints' ground contact
     beta: float = 2e-3
     kl_warmup: float = 0.3
     teacher_forcing: float = 0.5  # share of samples whose synthesizer reads the true trajectory
@@ -89,7 +97,8 @@ class MotionModel(nn.Module):
         self.config = c = config
         args = (c.width, c.latent, c.heads, c.layers, c.ff, c.dropout, c.max_tokens)
         self.refiner = PathRefiner(*args)
-        self.synthesizer = MotionSynthesizer(*args)
+        self.synthesizer = MotionSynthesizer(*args, motion=c.trajectory_motion,
+                                             contacts=FOOT_CONTACTS if c.contacts else 0)
         # Feature statistics and the skeleton are data: set by training, saved with the weights.
         self.register_buffer("root_mean", torch.zeros(ROOT_FEATURES))
         self.register_buffer("root_std", torch.ones(ROOT_FEATURES))
@@ -149,11 +158,28 @@ class MotionModel(nn.Module):
         return self.hold(base_n + residual, self.norm_root(batch["start"][:, :ROOT_FEATURES]),
                          self.norm_root(batch["end"][:, :ROOT_FEATURES]), known, batch["mask"])
 
-    def _held_body(self, body_n: torch.Tensor, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+    def _held_body(self, out: torch.Tensor, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        """The synthesizer's output split into the held pose (B, N, 126) and contact logits (B, N, 0 or 4)."""
+        body_n, contacts = out[..., :BODY_FEATURES], out[..., BODY_FEATURES:]
         known = batch["end"][:, -1].to(body_n)
         pose = slice(ROOT_FEATURES, ROOT_FEATURES + BODY_FEATURES)
         return self.hold(body_n, self.norm_body(batch["start"][:, pose]), self.norm_body(batch["end"][:, pose]),
-                         known, batch["mask"])
+                         known, batch["mask"]), contacts
+
+    def _motion_of(self, root_n: torch.Tensor, mask: torch.Tensor) -> torch.Tensor | None:
+        return trajectory_motion(self.raw_root(root_n), mask) if self.config.trajectory_motion else None
+
+    def foot_contacts(self, joints: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """(B, N, 22, 3) segment-frame joints -> (B, N, 4) 1 where a foot joint of FOOT_JOINTS is on the
+        ground: within CONTACT_HEIGHT of its flat-standing height and sliding less than CONTACT_SLIDE."""
+        feet = joints[..., [INDEX[j] for j in FOOT_JOINTS], :]
+        grounded = torch.from_numpy(grounded_heights(Skeleton(self.offsets), self.config.stand_height)).to(feet)
+        low = feet[..., 2] < grounded + CONTACT_HEIGHT
+        step = (feet[:, 1:, :, :2] - feet[:, :-1, :, :2]).norm(dim=-1)
+        step = step.masked_fill(~(mask[:, 1:] & mask[:, :-1])[..., None], float("inf"))
+        none = torch.full_like(step[:, :1], float("inf"))
+        slide = torch.minimum(torch.cat([step, none], 1), torch.cat([none, step], 1))  # the slower neighbouring move
+        return (low & (slide < CONTACT_SLIDE)).float()
 
     def frames_for(self, length: float, start_action: str, end_action: str) -> int:
         c = self.config
@@ -193,10 +219,12 @@ class MotionModel(nn.Module):
                                                             ctx_r, steps_r, mask), batch, base_n)
         forced = torch.rand(len(mask), 1, 1) < c.teacher_forcing
         trajectory = torch.where(forced, root_n, root_hat)
-        ctx_s, steps_s = self.synthesizer.condition(batch, trajectory)
-        mu_s, lv_s = self.synthesizer.cvae.encode(ctx_s, steps_s, mask, body_n)
-        body_hat = self._held_body(self.synthesizer.cvae.decode(mu_s + torch.randn_like(mu_s) * (0.5 * lv_s).exp(),
-                                                                ctx_s, steps_s, mask), batch)
+        ctx_s, steps_s = self.synthesizer.condition(batch, trajectory, self._motion_of(trajectory, mask))
+        target = torch.cat([body_n, 2 * batch["contacts"] - 1], -1) if c.contacts else body_n
+        mu_s, lv_s = self.synthesizer.cvae.encode(ctx_s, steps_s, mask, target)
+        body_hat, contact_logits = self._held_body(
+            self.synthesizer.cvae.decode(mu_s + torch.randn_like(mu_s) * (0.5 * lv_s).exp(), ctx_s, steps_s, mask),
+            batch)
         joints = self.joints(self.raw_root(trajectory), self.raw_body(body_hat))
         err = (joints - batch["joints"]).norm(dim=-1)
         both = mask[:, 1:] & mask[:, :-1]
@@ -208,15 +236,20 @@ class MotionModel(nn.Module):
         beta = c.beta * min(1.0, state.fraction / c.kl_warmup) if c.kl_warmup > 0 else c.beta
         loss = (c.w_root * terms["root"] + c.w_body * terms["body"] + c.w_joints * terms["joints"]
                 + c.w_velocity * terms["velocity"] + beta * (terms["kl_path"] + terms["kl_motion"]))
+        if c.contacts:
+            bce = nn.functional.binary_cross_entropy_with_logits(contact_logits, batch["contacts"], reduction="none")
+            terms["contact"] = _masked_mean(bce, mask)
+            loss = loss + c.w_contact * terms["contact"]
         return {"loss": loss, **terms}
 
     # --- sampling -----------------------------------------------------------------------------
 
     @torch.no_grad()
     def sample(self, batch: dict[str, torch.Tensor], generator: torch.Generator,
-               refine: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
-        """Raw (B, N, 9) root and (B, N, 126) body features, one z per sample; without `refine` the
-        trajectory is `batch["straight"]` (the planned path used directly)."""
+               refine: bool = True) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """Raw (B, N, 9) root and (B, N, 126) body features, one z per sample, and the (B, N, 4)
+        probability that each foot joint is on the ground (None for a model without contacts); without
+        `refine` the trajectory is `batch["straight"]` (the planned path used directly)."""
         mask, latent = batch["mask"], self.config.latent
         if refine:
             ctx, steps = self.refiner.condition(batch)
@@ -225,7 +258,7 @@ class MotionModel(nn.Module):
             root_n = self._held_root(self.refiner.cvae.decode(z, ctx, steps, mask), batch, base_n)
         else:
             root_n = self.norm_root(batch["straight"])
-        ctx, steps = self.synthesizer.condition(batch, root_n)
+        ctx, steps = self.synthesizer.condition(batch, root_n, self._motion_of(root_n, mask))
         z = torch.randn(len(mask), latent, generator=generator)
-        body_n = self._held_body(self.synthesizer.cvae.decode(z, ctx, steps, mask), batch)
-        return self.raw_root(root_n), self.raw_body(body_n)
+        body_n, contacts = self._held_body(self.synthesizer.cvae.decode(z, ctx, steps, mask), batch)
+        return self.raw_root(root_n), self.raw_body(body_n), contacts.sigmoid() if self.config.contacts else None

@@ -220,7 +220,7 @@ class Batches:
             yield {key: v[idx, :n] if v.dim() >= 2 and key in SEQUENCES else v[idx] for key, v in self.data.items()}
 
 
-SEQUENCES = ("root", "body", "path", "mask", "joints")
+SEQUENCES = ("root", "body", "path", "mask", "joints", "contacts")
 
 
 # --- the recipe -------------------------------------------------------------------------------
@@ -235,6 +235,10 @@ class Recipe:
 FULL = Recipe(motions=1000, train=TrainConfig(epochs=20, batch_size=32, lr=8e-4, weight_decay=1e-4,
                                                warmup_steps=40, log_every=50, max_minutes=8.3))
 QUICK = Recipe(motions=6, train=TrainConfig(epochs=25, batch_size=4, lr=1e-3, log_every=0))
+# Hours on one core, twice the segments: run in the background, resumed from its last epoch when run again.
+LONG = Recipe(motions=2000, train=TrainConfig(epochs=70, batch_size=32, lr=8e-4, weight_decay=1e-4,
+                                               warmup_steps=200, log_every=50))
+RECIPES = {"quick": QUICK, "full": FULL, "long": LONG}
 
 
 def training_tensors(arrays: dict[str, np.ndarray], model: MotionModel) -> dict[str, torch.Tensor]:
@@ -246,25 +250,32 @@ def training_tensors(arrays: dict[str, np.ndarray], model: MotionModel) -> dict[
     model.set_statistics(data["root"][mask], data["body"][mask], anny_body().skeleton().offsets)
     with torch.no_grad():
         data["joints"] = model.joints(data["root"], data["body"])
+        if model.config.contacts:
+            data["contacts"] = model.foot_contacts(data["joints"], mask)
     return data
 
 
 def train_motion(out_path: str | Path = DEFAULT_CHECKPOINT, quick: bool = False, seed: int = 0,
-                 progress: Callable[[dict], None] | None = None) -> TrainResult:
-    """Build (or load) the examples, train the network, write checkpoint + manifest entry."""
-    recipe = QUICK if quick else FULL
+                 progress: Callable[[dict], None] | None = None, long: bool = False) -> TrainResult:
+    """Build (or load) the examples, train the network, write checkpoint + manifest entry. The `long`
+    recipe keeps its state under .cache/motion and goes on from there when run again."""
+    name = "quick" if quick else "long" if long else "full"
+    recipe = RECIPES[name]
     t0 = time.perf_counter()
     base = MotionConfig()
     arrays, summary = cached_examples(seed, recipe.motions, base, progress, cache=not quick)
     from core.body.anny_body import anny_body
 
     cfg = replace(base, **fit_frames(arrays)) if arrays["whole"].any() else base
-    cfg = replace(cfg, stand_height=anny_body().standing_pelvis_height())
+    cfg = replace(cfg, stand_height=anny_body().standing_pelvis_height(), trajectory_motion=True, contacts=True)
     data_seconds = time.perf_counter() - t0
     torch.manual_seed(seed)
     model = MotionModel(cfg)
     data = training_tensors(arrays, model)
-    tcfg = TrainConfig(**{**asdict(recipe.train), "seed": seed})
+    # Keyed by recipe and seed alone: an edit elsewhere must not lose hours of training (a state that no
+    # longer fits the model is refused in a sentence).
+    resume = str(CACHE / "motion" / f"{name}_state_s{seed}.pt") if name == "long" else None
+    tcfg = TrainConfig(**{**asdict(recipe.train), "seed": seed, "resume": resume})
     result = train(model, MotionModel.loss, Batches(data, tcfg.batch_size, seed), tcfg, progress)
     trained_on = {"source": "procedural segments between two anchors in training rooms "
                             "(core.data.datasets.motion_dataset), windows of at most "
@@ -273,10 +284,10 @@ def train_motion(out_path: str | Path = DEFAULT_CHECKPOINT, quick: bool = False,
                   "regenerate": f"scenemotion data motions --seed {seed} --count {recipe.motions} --split train "
                                 "--out DIR", **{k: v for k, v in summary.items() if k != "room_seeds"},
                   "rooms_seeds_first": summary.get("room_seeds", [])[:10]}
-    command = REBUILD + (" --quick" if quick else "")
+    command = REBUILD + {"quick": " --quick", "long": " --long", "full": ""}[name]
     publish(out_path, model, cfg, result, name="MotionModel", stage="3: motion completion (PathRefiner + "
             "MotionSynthesizer)", command=command, trained_on=trained_on, train_config=tcfg,
-            data_seconds=data_seconds, extra_meta={"quick": quick})
+            data_seconds=data_seconds, extra_meta={"quick": quick, "recipe": name})
     return result
 
 

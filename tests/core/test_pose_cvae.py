@@ -103,6 +103,27 @@ def test_training_takes_a_loader_and_stops_at_the_time_limit():
     assert seen[0]["terms"]["loss"] >= 0 and seen[-1]["end_of_epoch"]
 
 
+def test_a_long_run_resumes_from_its_last_epoch(tmp_path):
+    state = tmp_path / "state.pt"
+    x = torch.randn(40, 4, generator=torch.Generator().manual_seed(0))
+    data, loss = (x, x.sum(1, keepdim=True)), (lambda m, b, s: {"loss": ((m(b[0]) - b[1]) ** 2).mean()})
+
+    def run(epochs: int, minutes: float | None = None):
+        torch.manual_seed(1)
+        model = torch.nn.Linear(4, 1)
+        cfg = TrainConfig(epochs=epochs, batch_size=8, lr=1e-2, log_every=0, resume=str(state), max_minutes=minutes)
+        return train(model, loss, data, cfg), model
+
+    first, _ = run(3)  # a sitting that ends after three of six epochs
+    again, model = run(6)
+    assert first.steps == 3 * 5 and again.steps == 6 * 5 and len(again.history) == 6
+    assert again.history[:3] == first.history and again.history[-1]["loss"] < first.history[-1]["loss"]
+    assert again.seconds >= first.seconds
+    state.write_bytes(b"torn")
+    with pytest.raises(UserError, match="cannot resume"):
+        run(6)
+
+
 # --- sampling -------------------------------------------------------------------------------------
 
 
