@@ -10,10 +10,13 @@ import os
 import platform
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 import torch
+
+if TYPE_CHECKING:
+    from core.body.model import Pose
 
 
 @dataclass
@@ -74,27 +77,54 @@ def bench_walkability(repeat: int) -> BenchResult:
                        {"sdf_sphere_stack": _ms(sphere_stack, repeat)})
 
 
-def bench_anny(repeat: int) -> BenchResult:
-    from core.body.anny_body import anny_body
+def _anny_pose(batch: int) -> Pose:
+    """A batch of upright T-poses turning on the spot."""
     from core.body.model import Pose
     from core.body.skeleton import NUM_JOINTS, standing_root
 
-    body = anny_body()
-    rot = torch.eye(3).repeat(64, NUM_JOINTS, 1, 1)
-    rot[:, 0] = standing_root(torch.linspace(0, 6, 64))
-    pose = Pose(torch.zeros(64, 3), rot)
+    rot = torch.eye(3).repeat(batch, NUM_JOINTS, 1, 1)
+    rot[:, 0] = standing_root(torch.linspace(0, 6, batch))
+    return Pose(torch.zeros(batch, 3), rot)
 
-    def run(topology: str) -> Callable[[], object]:
+
+def bench_anny(repeat: int) -> BenchResult:
+    from core.body.anny_body import anny_body
+
+    body, pose = anny_body(), _anny_pose(64)
+
+    def run(forward: Callable, topology: str) -> Callable[[], object]:
         def call():
             with torch.no_grad():
-                return body.forward(pose, topology=topology)
+                return forward(pose, topology=topology)
         return call
 
-    return BenchResult("anny_scoring_forward_batch64", _ms(run("scoring"), repeat), None,
-                       {"anny_display_forward_batch64": _ms(run("display"), repeat)})
+    return BenchResult("anny_scoring_forward_batch64", _ms(run(body.forward, "scoring"), repeat), None, {
+        "anny_display_forward_batch64": _ms(run(body.forward, "display"), repeat),
+        "anny_own_scoring_forward_batch64": _ms(run(body.forward_anny, "scoring"), repeat),
+    })
 
 
-BENCHMARKS = (bench_sdf, bench_walkability, bench_anny)
+def bench_anny_backward(repeat: int) -> BenchResult:
+    """What the motion clean-up pays per step: a 60-frame scoring batch and its gradient w.r.t. the rotations,
+    through AnnyBody's precomputed linear rig against Anny's own model (blend shapes and 104-bone chain per call)."""
+    from dataclasses import replace
+
+    from core.body.anny_body import anny_body
+
+    body, pose = anny_body(), _anny_pose(60)
+
+    def run(forward: Callable) -> Callable[[], object]:
+        def call():
+            rot = pose.rotations.clone().requires_grad_(True)
+            forward(replace(pose, rotations=rot), topology="scoring").vertices.square().sum().backward()
+            return rot.grad
+        return call
+
+    return BenchResult("anny_scoring_fwd_bwd_batch60", _ms(run(body.forward), repeat), None,
+                       {"anny_own_scoring_fwd_bwd_batch60": _ms(run(body.forward_anny), repeat)})
+
+
+BENCHMARKS = (bench_sdf, bench_walkability, bench_anny, bench_anny_backward)
 # Each stage keeps its benchmarks beside the others in a module of its own exposing BENCHMARKS.
 STAGE_MODULES = ("app.bench_anchors", "app.bench_paths", "app.bench_mapper", "app.bench_motion", "app.bench_pipeline",
                  "app.bench_studio")

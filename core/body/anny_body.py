@@ -22,6 +22,7 @@ import torch
 
 from core.body.model import BodyOutput, Phenotype, Pose, Topology
 from core.body.skeleton import INDEX, JOINTS, NUM_JOINTS, SMPL_TO_WORLD, Skeleton
+from core.body.skinning import JointBlendRig, joint_blend_rig, owning_joints
 from core.paths import CACHE
 
 log = logging.getLogger(__name__)
@@ -101,6 +102,7 @@ class AnnyBody:
             while p > 0 and self._bones[p] not in owner:
                 p = parents[p]
             self._parent_joint.append(INDEX[owner[self._bones[p]]] if bone_i > 0 else None)
+        self._bone_joint = owning_joints(self._bones, list(parents), {b: INDEX[j] for b, j in owner.items()})
 
     # --- rest state per body shape ---------------------------------------------------------------
 
@@ -124,6 +126,17 @@ class AnnyBody:
         """(22, 3, 3) O of the Anny bone each SMPL joint drives (the arms only differ from identity)."""
         o = self._offsets(phenotype)
         return torch.stack([o.get(BONE_MAP[j][0], torch.eye(3)) for j in JOINTS])
+
+    @functools.lru_cache(maxsize=16)
+    def _rig(self, phenotype: Phenotype, topology: Topology) -> JointBlendRig:
+        """The fast path's linear map for one body shape and topology (see core.body.skinning)."""
+        model = _anny_model(TOPOLOGIES[topology])
+        with torch.no_grad():
+            rest = model(None, phenotype_kwargs=phenotype.as_dict())
+        frames = SMPL_TO_WORLD.T @ self._joint_offset(phenotype)  # C^T O_j, see core.body.skinning
+        return joint_blend_rig(rest["rest_vertices"][0], rest["rest_bone_poses"][0], model.reference_bone_orientations,
+                               list(model.bone_parents), self._bone_joint, frames,
+                               model.vertex_bone_weights, model.vertex_bone_indices)
 
     # --- public API -------------------------------------------------------------------------------
 
@@ -161,6 +174,16 @@ class AnnyBody:
         return _anny_model(TOPOLOGIES[topology]).faces
 
     def forward(self, pose: Pose, phenotype: Phenotype = Phenotype(), topology: Topology = "display") -> BodyOutput:
+        """Posed mesh and joints; equals forward_anny, at a fraction of its cost (differentiable in the pose)."""
+        trans, rot = pose.trans.float(), pose.rotations.float()
+        joints, world = self.skeleton(phenotype).forward_kinematics(trans, rot)
+        vertices = self._rig(phenotype, topology).pose(world, trans)
+        return BodyOutput(vertices, joints, self.faces(topology))
+
+    def forward_anny(self, pose: Pose, phenotype: Phenotype = Phenotype(),
+                     topology: Topology = "display") -> BodyOutput:
+        """The same through Anny's own model (blend shapes, 104-bone chain, skinning on every call): the
+        reference the fast forward is tested and benchmarked against."""
         model = _anny_model(TOPOLOGIES[topology])
         out = model(self.anny_pose(pose, phenotype), phenotype_kwargs=phenotype.as_dict())
         joints, _ = self.skeleton(phenotype).forward_kinematics(pose.trans.float(), pose.rotations.float())

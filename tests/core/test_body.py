@@ -152,3 +152,30 @@ def test_unknown_body_backend():
 
     with pytest.raises(UserError, match="anny"):
         load_body("mannequin")
+
+
+@pytest.mark.parametrize("phenotype", [Phenotype(), Phenotype(height=0.8, weight=0.3)])
+def test_fast_forward_equals_annys_own_model_and_gradients(body, phenotype):
+    from core.body.anny_body import TOPOLOGIES
+    from core.body.rotations import axis_angle_to_matrix
+
+    g = torch.Generator().manual_seed(1)
+    rot = axis_angle_to_matrix(0.6 * torch.randn(6, NUM_JOINTS, 3, generator=g))
+    rot[:, 0] = standing_root(torch.linspace(0, 3, 6)) @ rot[:, 0]
+    trans = torch.randn(6, 3, generator=g)
+    for topology in ("scoring", "display"):
+        r = rot.clone().requires_grad_(True)
+        fast = body.forward(Pose(trans, r), phenotype, topology)
+        # Anny's own model on the same retargeted deltas: its vertices and bone heads are the ground truth.
+        own = _anny_model(TOPOLOGIES[topology])(body.anny_pose(Pose(trans, r), phenotype),
+                                                phenotype_kwargs=phenotype.as_dict())
+        heads = torch.stack([own["bone_poses"][:, [body._bone_index[b] for b in BONE_MAP[j]], :3, 3].mean(1)
+                             for j in JOINTS], 1)
+        assert (fast.vertices - own["vertices"]).abs().max() < 1e-5
+        assert (fast.joints - heads).abs().max() < 1e-5
+        assert torch.equal(fast.faces, body.faces(topology))
+        w = torch.randn(fast.vertices.shape, generator=g)
+        (g_fast,) = torch.autograd.grad((fast.vertices * w).sum(), r)
+        (g_own,) = torch.autograd.grad((own["vertices"] * w).sum(), r)
+        assert torch.isfinite(g_fast).all() and g_fast.abs().max() > 0
+        assert (g_fast - g_own).norm() / g_own.norm() < 1e-4
