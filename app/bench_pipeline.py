@@ -28,6 +28,26 @@ def bench_synth(repeat: int) -> BenchResult:
                        parts={k: sorted(v)[len(v) // 2] for k, v in stages.items()})
 
 
+def bench_synth_optimised(repeat: int) -> BenchResult:
+    """What `synth --actions lie,sit,stand,walk,squat --samples 3` computes on the default scene, post-optimised
+    (its default), against the networks' own output for the same request (once each: a run is a minute)."""
+    from core.pipeline import Pipeline, Request
+    from core.scene.builtin import DEFAULT_SCENE, resolve_scene
+
+    pipe = Pipeline(resolve_scene(DEFAULT_SCENE))
+    pipe.run(Request.of("sit,stand", seed=0))  # loads the models and builds the scene's grids and fields
+
+    def run(optimise: bool) -> dict[str, float]:
+        t = time.perf_counter()
+        r = pipe.run(Request.of("lie,sit,stand,walk,squat", seed=1, samples=3, optimise_anchors=optimise,
+                                optimise_motion=optimise))
+        return {"total": (time.perf_counter() - t) * 1e3, **{k: v * 1e3 for k, v in r.seconds.items()}}
+
+    raw, optimised = run(False), run(True)
+    return BenchResult("synth_5_actions_3_samples_optimised", optimised.pop("total"), 15_000.0,
+                       {"the same without post-optimisation": raw["total"]}, parts=optimised)
+
+
 def bench_start(repeat: int) -> BenchResult:
     """Process start to a loaded pipeline: interpreter, imports, checkpoints."""
     code = ("from core.pipeline import Pipeline, Models; m = Models(); "
@@ -43,4 +63,4 @@ def bench_start(repeat: int) -> BenchResult:
                        {"first start (cold caches)": first, "bare python": _ms(lambda: start("pass"), repeat)})
 
 
-BENCHMARKS = (bench_synth, bench_start)
+BENCHMARKS = (bench_synth, bench_synth_optimised, bench_start)

@@ -78,7 +78,7 @@ class WalkStretch:
     seconds: float
     speed: float  # m/s, mean pelvis speed over the floor
     step_length: float  # m between successive footfalls along the travel direction (median); NaN without two
-    cadence: float  # footfalls per second
+    cadence: float  # steps (footfalls of alternating feet) per second
     planted_share: float  # share of frames in which at least one foot is planted
     skate: float  # m/s, mean horizontal speed of the lower foot while it is on the ground
     lifts_per_second: float  # times a foot rises LIFT clear of the ground, per second
@@ -241,8 +241,9 @@ def _feet(joints: np.ndarray, grounded: dict[str, float], support: Support, fps:
 
 
 def _footfalls(planted: np.ndarray, joints: np.ndarray) -> list[tuple[int, int, np.ndarray]]:
-    """(frame, foot, xy) at the start of each planted run of 3 frames or more, in time order (gaps of
-    one or two frames inside a run are closed first)."""
+    """(frame, foot, xy) at the start of each step: planted runs of 3 frames or more (gaps of one or two
+    frames inside a run closed first), in time order, a foot planted again before the other was (a
+    shuffle, not a step) kept as its first planting."""
     falls = []
     for foot, side in enumerate(("left", "right")):
         flags = planted[:, foot].copy()
@@ -251,9 +252,13 @@ def _footfalls(planted: np.ndarray, joints: np.ndarray) -> list[tuple[int, int, 
                 flags[a:b] = True
         xy = joints[:, [INDEX[n] for n in FOOT_JOINTS[side]], :2].mean(1)
         for a, b in true_runs(flags):
-            if b - a >= 3:
+            if b - a >= 3 and a > 1:  # a foot already down when the stretch begins did not step there
                 falls.append((int(a), foot, np.median(xy[a:b], axis=0)))
-    return sorted(falls, key=lambda f: f[0])
+    steps = []
+    for fall in sorted(falls, key=lambda f: f[0]):
+        if not steps or steps[-1][1] != fall[1]:
+            steps.append(fall)
+    return steps
 
 
 def _stretch(motion: Motion, joints: np.ndarray, a: int, b: int, feet_h: np.ndarray, planted: np.ndarray,
@@ -264,10 +269,9 @@ def _stretch(motion: Motion, joints: np.ndarray, a: int, b: int, feet_h: np.ndar
     speed = np.linalg.norm(vel, axis=1)
     falls = _footfalls(planted[a:b], joints[a:b])
     lengths = []
-    for (f0, k0, p0), (f1, k1, p1) in zip(falls, falls[1:]):
-        if k0 != k1:
-            d = pelvis[f1, :2] - pelvis[f0, :2]
-            lengths.append(abs(float(np.dot(p1 - p0, d / max(np.linalg.norm(d), 1e-9)))))
+    for (f0, _, p0), (f1, _, p1) in zip(falls, falls[1:]):
+        d = pelvis[f1, :2] - pelvis[f0, :2]
+        lengths.append(abs(float(np.dot(p1 - p0, d / max(np.linalg.norm(d), 1e-9)))))
     span = (falls[-1][0] - falls[0][0]) / fps if len(falls) > 1 else 0.0
     cadence = (len(falls) - 1) / span if span > 0 else 0.0
     lower = feet_h[a:b].argmin(1)
@@ -302,9 +306,11 @@ def _walking(motion: Motion) -> np.ndarray:
 def _transitions(motion: Motion, joints: np.ndarray, stand_height: float, support: Support) -> list[Transition]:
     """Up and down transitions at the anchors the motion's per-frame actions name (sit, lie, squat).
 
-    Settling in runs from the last frame at standing height to the pelvis coming to rest (within
-    SETTLE_MARGIN of where it ends, for good, REST_SECONDS before the end at least); getting up from the last frame the whole body is still
-    within STILL of its rest pose (a body sits up before its pelvis rises) to standing height."""
+    A run of frames labelled with such an action holds its anchor where the pelvis is lowest. Settling
+    in runs from the last frame at standing height to the pelvis coming to rest (within SETTLE_MARGIN
+    of the anchor's height, and staying there REST_SECONDS at least, or it was cut off); getting up
+    runs from the last frame the whole body is still within STILL of the anchor's pose (a body sits up
+    before its pelvis rises) to standing height."""
     if motion.actions is None or len(motion) < 2:
         return []
     fps, z = motion.fps, motion.trans[:, 2].astype(np.float64)
@@ -318,19 +324,20 @@ def _transitions(motion: Motion, joints: np.ndarray, stand_height: float, suppor
         action = labels[a]
         if action not in DOWN:
             continue
-        anchor = a if a == 0 else b - 1  # a run holds its anchor at its first frame when it starts the motion
+        anchor = a + int(np.argmin(z[a:b]))
+        resting = np.abs(z - z[anchor]) <= SETTLE_MARGIN
         if a > 0:
-            before = np.flatnonzero(standing[:b])
+            before = np.flatnonzero(standing[:anchor + 1])
             t0 = int(before[-1]) if len(before) else a
-            away = np.flatnonzero(np.abs(z[t0:] - z[anchor]) > SETTLE_MARGIN)
-            t1 = min(t0 + (int(away[-1]) + 1 if len(away) else 0), last)
-            settled = last - t1 >= REST_SECONDS * fps
+            away = np.flatnonzero(~resting[t0:anchor + 1])
+            t1 = t0 + (int(away[-1]) + 1 if len(away) else 0)
+            gone = np.flatnonzero(~resting[t1:b])
+            rest = (int(gone[0]) if len(gone) else b - t1) - 1
             out.append(Transition(DOWN[action], t0, t1, (t1 - t0) / fps, float(drop[t0:t1 + 1].max(initial=0.0)),
-                                  bool(settled)))
+                                  bool(rest >= REST_SECONDS * fps)))
         if b < len(z):
-            moved = np.linalg.norm(joints[:b] - joints[anchor], axis=-1).max(1) > STILL
-            still = np.flatnonzero(~moved)
-            t0 = int(still[-1]) if len(still) else a
+            moved = np.linalg.norm(joints[anchor:b] - joints[anchor], axis=-1).max(1) > STILL
+            t0 = anchor + (int(np.argmax(moved)) - 1 if moved.any() else b - 1 - anchor)
             up = np.flatnonzero(standing[t0:])
             t1 = t0 + int(up[0]) if len(up) else last
             out.append(Transition(UP[action], t0, t1, (t1 - t0) / fps, float(drop[t0:t1 + 1].max(initial=0.0)),

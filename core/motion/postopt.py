@@ -12,7 +12,9 @@ and a hand or knee may graze furniture. In order:
    part of a body always rests on the floor, a seat or a bed); a body is never lifted off what it was
    on. The arms take no part: a hand on a table or in a wall does not carry or move a body;
 2. foot planting: while an ankle (or toe) is on the floor (the network's predicted contacts where it
-   gives them, else low and slow), it is pinned where it stands, and the leg is re-solved with the analytic leg IK (core.data.legik), swinging from where
+   gives them, else low and slow), it is pinned where it stands; between two predicted stances the
+   foot swings from one pin to the next, raised in an arc (a network that glides a foot still says when
+   it is down: the steps are its own), and the leg is re-solved with the analytic leg IK (core.data.legik), swinging from where
    it is; the end frames (the anchors) keep their legs, and the change eases in from them.
    After planting, a second push-out (the same, from the planted pose) takes out what the re-solved
    legs put into the scene.
@@ -80,6 +82,10 @@ class PostOptConfig:
     clearance: float = CONTACT_TOLERANCE + 0.01  # m a swinging foot is lifted above its flat height
     stance_speed: float = 0.035  # m per frame: a low foot slower than this stands (a swinging one is faster)
     contact_reach: float = 0.08  # m above its flat height within which a foot the network says is down is pinned
+    contact_drift: float = 0.6  # m a foot the network says is down may glide before it is planted afresh
+    max_swing: float = 1.0  # s: a foot off the ground longer than this is not stepping (it is left as it is)
+    swing_lift: float = 0.15  # of the step's length, the height a swinging ankle rises to...
+    max_lift: float = 0.1  # ...at most (m)
     # A motion's deep vertices come all the way out (what that lifts off its support the settle lowers again);
     # an anchor's keep the margin, as nothing settles it after. Twice the anchors' step: an upper arm pressed
     # into a mattress next to the shoulder, its pivot, came out too slowly to get under 3 cm.
@@ -240,18 +246,18 @@ def push_out(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
     return replace(motion, trans=motion.trans + d)
 
 
-def _pins(points: np.ndarray, low: np.ndarray, cfg: PostOptConfig) -> tuple[np.ndarray, np.ndarray]:
+def _pins(points: np.ndarray, low: np.ndarray, cfg: PostOptConfig, drift: float) -> tuple[np.ndarray, np.ndarray]:
     """Per-frame pinned xy of one foot joint and how strongly it is pinned (1 in stance, easing off).
 
     A run of low frames is cut wherever the joint has drifted `drift` from where the piece began, so a
-    foot the network lets glide is re-planted every few centimetres instead of being dragged back. A
+    foot the network lets glide is re-planted every so often instead of being dragged back. A
     piece that holds the first or last frame stays where the anchor there put the foot."""
     pin = points[:, :2].copy()
     weight = np.zeros(len(points))
     for a, b in true_runs(low):
         first = a
         for f in range(a, b + 1):
-            if f == b or np.linalg.norm(points[f, :2] - points[first, :2]) > cfg.drift:
+            if f == b or np.linalg.norm(points[f, :2] - points[first, :2]) > drift:
                 held = 0 if first == 0 else len(points) - 1 if f == len(points) else None
                 pin[first:f] = points[held, :2] if held is not None else np.median(points[first:f, :2], axis=0)
                 first = f
@@ -301,6 +307,25 @@ class _Foot:
         return np.maximum(self.a_w, self.t_w)
 
 
+def _swings(pin: np.ndarray, weight: np.ndarray, floor: float, fps: float,
+            cfg: PostOptConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where a foot swings between two stances (heel or toe down) no more than cfg.max_swing apart:
+    (N,) the frames, and (N, 2), (N,) its ankle's path, from where it left the ground (`pin`, (N, 2),
+    the ankle's target in stance) to where it lands along an eased line, raised in an arc."""
+    gap, xy, z = np.zeros(len(pin), bool), pin.copy(), np.full(len(pin), floor)
+    stances = true_runs(weight >= 1.0)
+    for (_, a), (b, _) in zip(stances, stances[1:]):
+        if b - a > cfg.max_swing * fps:
+            continue
+        u = (np.arange(a, b) - (a - 1)) / (b - a + 1)
+        ease = u * u * (3 - 2 * u)
+        xy[a:b] = pin[a - 1] + ease[:, None] * (pin[b] - pin[a - 1])
+        lift = np.clip(cfg.swing_lift * np.linalg.norm(pin[b] - pin[a - 1]), 0.02, cfg.max_lift)
+        z[a:b] = floor + lift * np.sin(np.pi * u)
+        gap[a:b] = True
+    return gap, xy, z
+
+
 def _stance(points: np.ndarray, floor: float, contacts: np.ndarray | None, joint: int,
             cfg: PostOptConfig) -> np.ndarray:
     """(N,) frames in which a foot joint stands: where the network said it is on the ground and it is
@@ -325,8 +350,10 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         toe_floor = ankle_floor + (skel.offsets.double().numpy()[leg.foot][1])
         ankle_low = _stance(ankle, ankle_floor, motion.contacts, FOOT_JOINTS.index(f"{side}_ankle"), cfg)
         toe_low = _stance(toe, toe_floor, motion.contacts, FOOT_JOINTS.index(f"{side}_foot"), cfg)
-        feet.append(_Foot(leg, ankle, toe, glob[:, leg.ankle], *_pins(ankle, ankle_low, cfg),
-                          *_pins(toe, toe_low, cfg)))
+        # A stance the network says is one lasts as long as it says; guessed stances are re-planted often.
+        drift = cfg.contact_drift if motion.contacts is not None else cfg.drift
+        feet.append(_Foot(leg, ankle, toe, glob[:, leg.ankle], *_pins(ankle, ankle_low, cfg, drift),
+                          *_pins(toe, toe_low, cfg, drift)))
     forward = glob[:, 0, :, 2].copy()
     forward[:, 2] = 0
     forward /= np.maximum(np.linalg.norm(forward, axis=1, keepdims=True), 1e-9)
@@ -341,6 +368,9 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         from_toe = np.concatenate([foot.t_pin, toe[:, 2:]], 1) - (foot.g_ankle @ leg.toe)
         target[:, :2] += roll[:, None] * (from_toe[:, :2] - target[:, :2])
         target[:, :2] += foot.a_w[:, None] * (foot.a_pin - target[:, :2])
+        if motion.contacts is not None:  # between two of its stances the foot swings from one to the next
+            gap, xy, z = _swings(target[:, :2], foot.stands, ankle_floor, motion.fps, cfg)
+            target[gap, :2], target[gap, 2] = xy[gap], np.maximum(target[gap, 2], z[gap])
         target[:, 2] = np.maximum(target[:, 2], ankle_floor - 0.005)
         # A foot that moves fast near the floor is swinging, not standing: lift it clear of the floor, as
         # far as the other foot stands (a body whose feet both glide stays on the floor, gliding).

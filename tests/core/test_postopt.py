@@ -14,7 +14,7 @@ from core.data.motion import Motion
 from core.metrics.physical import joints_of
 from core.metrics.scene_fit import scene_fit
 from core.motion.encoding import PoseAnchor
-from core.motion.postopt import postoptimise
+from core.motion.postopt import PostOptConfig, postoptimise
 from core.scene.sdf_grid import SDFGrid
 
 FRAMES = 60
@@ -200,3 +200,22 @@ def test_the_seed_whose_toes_went_under_the_floor_slab_keeps_them_above_it():
     q = motion_quality(motion, pipeline.motion_scene.support)
     assert q.feet_under.max() <= q.bounds.feet_under_max, f"{q.feet_under.max():.3f} m at frame {q.feet_under.argmax()}"
     assert q.sinks.mean() <= 0.005
+
+
+def test_a_gliding_walk_steps_where_the_network_says_its_feet_are_down():
+    """The network's legs glide along with the pelvis, but its predicted contacts alternate: the clean-up
+    pins each stance and swings the foot from one pin to the next, so the body takes real steps."""
+    from core.metrics.motion_quality import motion_quality
+    from core.motion.postopt import plant_feet
+
+    glide, _, _ = _standing(np.zeros(FRAMES), "walk")
+    glide.trans[:, 0] = np.arange(FRAMES) * 1.0 / 30  # 1 m/s over 2 s, legs still
+    glide.trans[:, 2] -= 0.05  # a walking pelvis rides lower than a standing one: the knees bend to reach
+    phase = np.arange(FRAMES) % 30  # a step every 15 frames (2 steps/s), 3 frames of double support
+    left, right = phase < 18, (phase >= 15) | (phase < 3)
+    glide.contacts = np.stack([left, right, left, right], 1).astype(float)
+    before = motion_quality(glide).stretches[0]
+    after = motion_quality(plant_feet(glide, PostOptConfig())).stretches[0]
+    assert before.planted_share < 0.5 and before.skate / 30 > 0.02
+    assert after.planted_share >= 0.9 and after.skate / 30 < 0.01, after
+    assert 0.4 <= after.step_length <= 0.6 and 1.7 <= after.cadence <= 2.3, after
