@@ -59,7 +59,8 @@ CONTACT = 0.03  # m: a foot joint this close to its flat-standing height over th
 PLANT_SPEED = 0.7  # m/s: a foot joint on the ground and slower than this is planted (2.3 cm/frame at 30 fps: a heel
 # landing in the real clips slides up to 2 cm)
 LIFT = 0.05  # m above its flat-standing height: a foot this high has been lifted clear
-STAND_MARGIN = 0.05  # m under the standing pelvis height that still counts as standing
+UPRIGHT_MARGIN = 0.03  # m under its highest nearby that a pelvis is still upright (walking or standing)
+UPRIGHT_SECONDS = 3.0  # s before settling in (after getting up) in which the pelvis's highest is looked for
 SETTLE_MARGIN = 0.02  # m from the resting pelvis height that counts as settled
 REST_SECONDS = 0.2  # s a settled body rests before its motion ends (else it is cut off mid-way)
 STILL = 0.05  # m every joint stays within of its rest position while a body has not started to get up
@@ -90,7 +91,7 @@ class WalkStretch:
 class Transition:
     kind: str  # stand-up, sit-down, get-up, lie-down, rise, squat-down
     start: int
-    stop: int  # the frame it reached standing (up) or settled (down); the last frame when it did not
+    stop: int  # the frame it was upright (up) or came to rest (down); the last frame when it did not
     seconds: float
     fall_speed: float  # m/s, the fastest the pelvis drops in it
     settled: bool  # a down transition that comes to rest before the motion ends
@@ -303,32 +304,36 @@ def _walking(motion: Motion) -> np.ndarray:
     return gaussian_filter1d(speed, motion.fps / 10, mode="nearest") > WALK_SPEED
 
 
-def _transitions(motion: Motion, joints: np.ndarray, stand_height: float, support: Support) -> list[Transition]:
+def _transitions(motion: Motion, joints: np.ndarray, support: Support) -> list[Transition]:
     """Up and down transitions at the anchors the motion's per-frame actions name (sit, lie, squat).
 
-    A run of frames labelled with such an action holds its anchor where the pelvis is lowest. Settling
-    in runs from the last frame at standing height to the pelvis coming to rest (within SETTLE_MARGIN
-    of the anchor's height, and staying there REST_SECONDS at least, or it was cut off); getting up
-    runs from the last frame the whole body is still within STILL of the anchor's pose (a body sits up
-    before its pelvis rises) to standing height."""
+    A run of frames labelled with such actions (a lie may pass through sitting on the bed's edge) is one
+    rest, a lie if it has one; it holds its anchor at the motion's first or last frame, or else where the
+    pelvis is lowest. Settling
+    in runs from the last frame the pelvis is upright (within UPRIGHT_MARGIN of its highest in the
+    UPRIGHT_SECONDS before) to it coming to rest (within SETTLE_MARGIN of the anchor's height, and staying
+    there REST_SECONDS at least, or it was cut off); getting up runs from the last frame the whole body
+    is still within STILL of the anchor's pose (a body sits up before its pelvis rises) to upright (the
+    same margin of its highest in the UPRIGHT_SECONDS after)."""
     if motion.actions is None or len(motion) < 2:
         return []
     fps, z = motion.fps, motion.trans[:, 2].astype(np.float64)
     z = z - np.nan_to_num(support.floor_at(motion.trans[:, :2]), nan=0.0)
     drop = np.zeros(len(z))
     drop[1:] = -np.diff(z) * fps
-    standing = z >= stand_height - STAND_MARGIN
+    window = int(UPRIGHT_SECONDS * fps)
     labels = np.asarray(motion.actions).astype(str)
     last, out = len(z) - 1, []
-    for a, b in _label_runs(labels):
-        action = labels[a]
-        if action not in DOWN:
+    for a, b in _label_runs(np.where(np.isin(labels, list(DOWN)), "rest", labels)):
+        if labels[a] not in DOWN:
             continue
-        anchor = a + int(np.argmin(z[a:b]))
+        action = "lie" if "lie" in labels[a:b] else labels[a]
+        anchor = 0 if a == 0 else last if b == len(z) else a + int(np.argmin(z[a:b]))
         resting = np.abs(z - z[anchor]) <= SETTLE_MARGIN
         if a > 0:
-            before = np.flatnonzero(standing[:anchor + 1])
-            t0 = int(before[-1]) if len(before) else a
+            lo = max(0, anchor - window)
+            upright = np.flatnonzero(z[lo:anchor + 1] >= z[lo:anchor + 1].max() - UPRIGHT_MARGIN)
+            t0 = lo + int(upright[-1])
             away = np.flatnonzero(~resting[t0:anchor + 1])
             t1 = t0 + (int(away[-1]) + 1 if len(away) else 0)
             gone = np.flatnonzero(~resting[t1:b])
@@ -338,7 +343,8 @@ def _transitions(motion: Motion, joints: np.ndarray, stand_height: float, suppor
         if b < len(z):
             moved = np.linalg.norm(joints[anchor:b] - joints[anchor], axis=-1).max(1) > STILL
             t0 = anchor + (int(np.argmax(moved)) - 1 if moved.any() else b - 1 - anchor)
-            up = np.flatnonzero(standing[t0:])
+            ahead = z[t0:t0 + window + 1]
+            up = np.flatnonzero((ahead >= ahead.max() - UPRIGHT_MARGIN) & (ahead > z[anchor] + UPRIGHT_MARGIN))
             t1 = t0 + int(up[0]) if len(up) else last
             out.append(Transition(UP[action], t0, t1, (t1 - t0) / fps, float(drop[t0:t1 + 1].max(initial=0.0)),
                                   bool(len(up))))
@@ -366,4 +372,4 @@ def motion_quality(motion: Motion, support: Support | None = None,
                  if (b - a) / motion.fps >= STRETCH_SECONDS]
     return MotionQuality(motion.fps, _steps(joints), _root_turn(motion), _steps(motion.trans.astype(np.float64)),
                          feet_under, body_under, planted, stretches,
-                         _transitions(motion, joints, stand, support), bounds)
+                         _transitions(motion, joints, support), bounds)

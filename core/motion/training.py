@@ -32,7 +32,7 @@ from core.motion.encoding import (MAX_FRAMES, PoseAnchor, SegmentFrame, action_i
                                   motion_tokens, pad, path_length, path_features, path_of_motion, scene_points,
                                   token_count)
 from core.motion.model import REBUILD, MotionConfig, MotionModel
-from core.paths import CACHE
+from core.paths import CACHE, ROOT
 
 CHECKPOINT_NAME = "motion_cvae.pt"
 DEFAULT_CHECKPOINT = MODELS / CHECKPOINT_NAME
@@ -286,7 +286,8 @@ def train_motion(out_path: str | Path = DEFAULT_CHECKPOINT, quick: bool = False,
                   "rooms_seeds_first": summary.get("room_seeds", [])[:10]}
     command = REBUILD + {"quick": " --quick", "long": " --long", "full": ""}[name]
     publish(out_path, model, cfg, result, name="MotionModel", stage="3: motion completion (PathRefiner + "
-            "MotionSynthesizer)", command=command, trained_on=trained_on, train_config=tcfg,
+            "MotionSynthesizer)", command=command, trained_on=trained_on,
+            train_config=replace(tcfg, resume=resume and str(Path(resume).relative_to(ROOT))),
             data_seconds=data_seconds, extra_meta={"quick": quick, "recipe": name})
     return result
 
