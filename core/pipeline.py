@@ -35,6 +35,8 @@ from core.scene.scene import Scene
 
 STAGES = ("anchors", "paths", "motion")
 HOLD_SECONDS = 1.0  # a single action has no path: its motion holds the anchor pose this long
+REST_SECONDS = 0.5  # a motion that ends sitting, lying or squatting rests there this long before it ends
+RESTS = ("sit", "lie", "squat")
 SPOT_REACH = 1.0  # m from an anchor's standing spot to the walkable floor its paths start from ...
 BED_REACH = 1.8  # ... and from a lying pelvis, which may be in the middle of a wide bed
 
@@ -182,17 +184,32 @@ def world_pose(anchor: PlacedAnchor):
 def walking_through(poses: list, paths: list[np.ndarray]) -> list:
     """Walk anchors face along the way the body walks through them (the path arriving at them, or for
     a first anchor the one leaving it): a walking pose's own facing means nothing, and meeting it
-    would make the body turn on the spot at full walking speed."""
+    would make the body turn on the spot at full walking speed. Where the way on turns back by more
+    than REVERSAL, the body stops there (the anchor becomes a stand) and turns before it goes on."""
     out = list(poses)
     for i, pose in enumerate(poses):
         if pose.action != "walk" or not paths:
             continue
-        path = np.asarray(paths[i - 1] if i > 0 else paths[0], float).reshape(-1, 2)
-        at = path[-1] if i > 0 else path[0]
-        ahead = path[-1] - path[max(0, len(path) - 3)] if i > 0 else path[min(len(path) - 1, 2)] - path[0]
-        if np.linalg.norm(ahead) > 1e-3 and np.linalg.norm(at - pose.trans[:2]) < 1.0:
-            out[i] = pose.facing(float(np.arctan2(ahead[1], ahead[0])))
+        arriving = _direction(paths[i - 1], at_end=True) if i > 0 else None
+        leaving = _direction(paths[i], at_end=False) if i < len(paths) else None
+        way = arriving if arriving is not None else leaving
+        if way is None:
+            continue
+        out[i] = pose.facing(float(np.arctan2(way[1], way[0])))
+        if arriving is not None and leaving is not None and np.dot(arriving, leaving) < np.cos(REVERSAL):
+            out[i] = replace(out[i], action="stand")
     return out
+
+
+def _direction(path: np.ndarray, at_end: bool) -> np.ndarray | None:
+    """The unit direction a (K, 2) path arrives in (or leaves in), over its last (first) few vertices."""
+    path = np.asarray(path, float).reshape(-1, 2)
+    d = path[-1] - path[max(0, len(path) - 3)] if at_end else path[min(len(path) - 1, 2)] - path[0]
+    n = np.linalg.norm(d)
+    return d / n if n > 1e-3 else None
+
+
+REVERSAL = np.radians(100.0)  # a walk anchor where the route turns further than this is a stop
 
 
 def standing_spot(floor: np.ndarray, grid, anchor: PlacedAnchor) -> np.ndarray:
@@ -383,11 +400,15 @@ class Pipeline:
                       "body": request.body.as_meta()}
             return m
         parts = [alts[request.motion.chosen(i)] for i, alts in enumerate(segments)]
-        trans = np.concatenate([parts[0].trans] + [p.trans[1:] for p in parts[1:]])
-        rot = np.concatenate([parts[0].rotations] + [p.rotations[1:] for p in parts[1:]])
+        # Settled into its last anchor, a body rests a moment rather than the clip stopping as it lands.
+        rest = int(REST_SECONDS * FPS) if request.actions[-1] in RESTS else 0
+        trans = np.concatenate([parts[0].trans] + [p.trans[1:] for p in parts[1:]] + [parts[-1].trans[-1:]] * rest)
+        rot = np.concatenate([parts[0].rotations] + [p.rotations[1:] for p in parts[1:]]
+                             + [parts[-1].rotations[-1:]] * rest)
         m = Motion(trans, rot, FPS)
         if all(p.actions is not None for p in parts):
-            m.actions = np.concatenate([parts[0].actions] + [p.actions[1:] for p in parts[1:]])
+            m.actions = np.concatenate([parts[0].actions] + [p.actions[1:] for p in parts[1:]]
+                                       + [parts[-1].actions[-1:]] * rest)
         m.meta = {"generator": "core.pipeline", "actions": list(request.actions), "segments": len(parts),
                   "body": request.body.as_meta()}
         return m

@@ -164,6 +164,14 @@ def _pieces(model: MotionModel, start: PoseAnchor, end: PoseAnchor, path: np.nda
     return out
 
 
+def _from_where_it_is(piece: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """The rest of a (K, 2) piece of path from the point on it nearest to `xy`, starting at `xy`."""
+    a, ab = piece[:-1], np.diff(piece, axis=0)
+    t = np.clip(np.einsum("kd,kd->k", xy - a, ab) / np.maximum(np.einsum("kd,kd->k", ab, ab), 1e-12), 0.0, 1.0)
+    k = int(np.argmin(np.linalg.norm(a + t[:, None] * ab - xy, axis=1)))
+    return np.concatenate([np.asarray(xy, float)[None], piece[k + 1:]])
+
+
 def height_ratio(phenotype: Phenotype) -> float:
     """How much taller than the default body `phenotype` stands, pelvis over floor (1 for the default)."""
     body = anny_body()
@@ -192,7 +200,10 @@ def complete(ms: MotionScene, start: PoseAnchor, end: PoseAnchor, path: np.ndarr
     for j, (piece, n) in enumerate(pieces):
         last = j == len(pieces) - 1
         target = end if last else PoseAnchor("walk", np.array([*piece[-1], 0.0]), end.rotations)
-        conds = [condition(ms, a, target, piece, n, model, rng, end_known=last) for a in starts]
+        # A piece goes on from where each sample's body got to, which the learned timing only estimated:
+        # from the planned cut it would walk back to it first.
+        conds = [condition(ms, a, target, _from_where_it_is(piece, a.trans[:2]) if j else piece, n, model, rng,
+                           end_known=last) for a in starts]
         root, body, contacts = model.sample(_batch(conds), generator, refine=refine)
         motions = _to_motions(root, body, n, [c["frame"] for c in conds], contacts)
         for s, m in enumerate(motions):
