@@ -2,7 +2,9 @@
 
 `complete(ms, start, end, path, model, samples=K, seed=s)` returns K `Motion`s (30 fps, world
 frame) that start in the start anchor's pose, follow the path and end in the end anchor's pose. The
-number of frames follows the path length and the walking speed the model learned (or `frames`).
+number of frames follows the path length and the walking speed the model learned (or `frames`); where
+a sample would have to walk faster than anyone in the data to arrive in time, the segment is
+completed again with the time that walk needs.
 A path too long for one pass (MAX_FRAMES) is cut into pieces completed one after another: each
 piece ends in mid-walk, with no pose given, and the next one starts from the pose it reached.
 
@@ -39,6 +41,8 @@ from core.scene.support import Support
 
 WALKING = 0.3  # m/s of pelvis speed above which a frame is labelled "walk"
 JOIN_BLEND = 15  # frames over which a chained piece eases onto the pose the previous one ended in
+MAX_WALK = 1.6  # m/s, the fastest walk the motion data holds: a sample faster than this had to run...
+MAX_STRETCH = 1.5  # ...and the segment is completed again, this much longer at most
 
 
 @dataclass
@@ -182,16 +186,15 @@ def _scaled_height(anchor: PoseAnchor, factor: float) -> PoseAnchor:
     return PoseAnchor(anchor.action, anchor.trans * np.array([1.0, 1.0, factor]), anchor.rotations)
 
 
-def complete(ms: MotionScene, start: PoseAnchor, end: PoseAnchor, path: np.ndarray, model: MotionModel,
-             samples: int = 1, seed: int = 0, refine: bool = True, frames: int | None = None,
-             phenotype: Phenotype = Phenotype()) -> list[Motion]:
-    """`samples` motions of the `phenotype` body from `start` to `end` along `path` ((K, 2) world
-    polyline), one batched pass per piece. `refine=False` uses the planned path directly as the
-    trajectory (the paper's "Ours*")."""
-    ratio = height_ratio(phenotype)
-    start, end = _scaled_height(start, 1.0 / ratio), _scaled_height(end, 1.0 / ratio)
-    path = _with_ends(path, start, end)
-    total = frames or model.frames_for(path_length(path), start.action, end.action)
+def _top_speed(trans: np.ndarray) -> float:
+    """m/s, the fastest the pelvis moves over the floor (over a third of a second)."""
+    step = np.linalg.norm(trans[10:, :2] - trans[:-10, :2], axis=1) * FPS / 10
+    return float(step.max(initial=0.0))
+
+
+def _complete(ms: MotionScene, start: PoseAnchor, end: PoseAnchor, path: np.ndarray, model: MotionModel,
+              samples: int, seed: int, refine: bool, total: int) -> tuple[list[list[Motion]], list]:
+    """Each sample's pieces of `total` frames, completed one pass per piece."""
     rng = np.random.default_rng(seed)
     generator = torch.Generator().manual_seed(seed)
     pieces = _pieces(model, start, end, path, total)
@@ -212,6 +215,24 @@ def complete(ms: MotionScene, start: PoseAnchor, end: PoseAnchor, path: np.ndarr
                 m = Motion(m.trans[1:], m.rotations[1:], m.fps, contacts=None if m.contacts is None else m.contacts[1:])
             parts[s].append(m)
         starts = [PoseAnchor.of_frame(p[-1], len(p[-1]) - 1, "walk") for p in parts]
+    return parts, pieces
+
+
+def complete(ms: MotionScene, start: PoseAnchor, end: PoseAnchor, path: np.ndarray, model: MotionModel,
+             samples: int = 1, seed: int = 0, refine: bool = True, frames: int | None = None,
+             phenotype: Phenotype = Phenotype()) -> list[Motion]:
+    """`samples` motions of the `phenotype` body from `start` to `end` along `path` ((K, 2) world
+    polyline), one batched pass per piece. `refine=False` uses the planned path directly as the
+    trajectory (the paper's "Ours*")."""
+    ratio = height_ratio(phenotype)
+    start, end = _scaled_height(start, 1.0 / ratio), _scaled_height(end, 1.0 / ratio)
+    path = _with_ends(path, start, end)
+    total = frames or model.frames_for(path_length(path), start.action, end.action)
+    parts, pieces = _complete(ms, start, end, path, model, samples, seed, refine, total)
+    rush = max(_top_speed(np.concatenate([p.trans for p in ps])) for ps in parts) / MAX_WALK
+    if frames is None and rush > 1.0:  # a sample had to run to get there in time: all of them get longer
+        total = int(round(total * min(rush, MAX_STRETCH)))
+        parts, pieces = _complete(ms, start, end, path, model, samples, seed, refine, total)
     out = []
     for s in range(samples):
         known = all(p.contacts is not None for p in parts[s])

@@ -318,12 +318,20 @@ def _swings(pin: np.ndarray, weight: np.ndarray, floor: float, fps: float,
         if b - a > cfg.max_swing * fps:
             continue
         u = (np.arange(a, b) - (a - 1)) / (b - a + 1)
-        ease = u * u * (3 - 2 * u)
-        xy[a:b] = pin[a - 1] + ease[:, None] * (pin[b] - pin[a - 1])
+        xy[a:b] = pin[a - 1] + _swing_progress(u)[:, None] * (pin[b] - pin[a - 1])
         lift = np.clip(cfg.swing_lift * np.linalg.norm(pin[b] - pin[a - 1]), 0.02, cfg.max_lift)
         z[a:b] = floor + lift * np.sin(np.pi * u)
         gap[a:b] = True
     return gap, xy, z
+
+
+def _swing_progress(u: np.ndarray, ramp: float = 0.25) -> np.ndarray:
+    """How far (0..1) through its swing a foot is at time u (0..1): it speeds up over the first `ramp`,
+    goes on at a steady speed and slows over the last (a trapezoid of speed, peaking 1 / (1 - ramp)
+    times the mean, where an eased line peaks 1.5 times: the same step with a slower fastest moment)."""
+    head = u * u / (2 * ramp)
+    tail = 1 - ramp - (1 - u) ** 2 / (2 * ramp)
+    return np.where(u < ramp, head, np.where(u > 1 - ramp, tail, u - ramp / 2)) / (1 - ramp)
 
 
 def _stance(points: np.ndarray, floor: float, contacts: np.ndarray | None, joint: int,
