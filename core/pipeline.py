@@ -25,6 +25,7 @@ import torch
 from core.anchors.optimise import OptimiseConfig
 from core.anchors.placement import PlacementScene, score_at, settle_height
 from core.anchors.stage import PlacedAnchor, parse_actions, place_anchors
+from core.body.anny_body import anny_body
 from core.body.model import Phenotype
 from core.body.rotations import matrix_to_axis_angle, rotation_z
 from core.data.motion import FPS, Motion
@@ -181,11 +182,12 @@ def world_pose(anchor: PlacedAnchor):
     return PoseAnchor(c.action, np.array([c.xy[0], c.xy[1], z]), aa)
 
 
-def walking_through(poses: list, paths: list[np.ndarray]) -> list:
+def walking_through(poses: list, paths: list[np.ndarray], depth: Callable[[object], float]) -> list:
     """Walk anchors face along the way the body walks through them (the path arriving at them, or for
     a first anchor the one leaving it): a walking pose's own facing means nothing, and meeting it
     would make the body turn on the spot at full walking speed. Where the way on turns back by more
-    than REVERSAL, the body stops there (the anchor becomes a stand) and turns before it goes on."""
+    than REVERSAL, the body stops there (the anchor becomes a stand) and turns before it goes on. A
+    turned pose that would be deeper in the scene (`depth`, m) than the placed one keeps its facing."""
     out = list(poses)
     for i, pose in enumerate(poses):
         if pose.action != "walk" or not paths:
@@ -195,7 +197,9 @@ def walking_through(poses: list, paths: list[np.ndarray]) -> list:
         way = arriving if arriving is not None else leaving
         if way is None:
             continue
-        out[i] = pose.facing(float(np.arctan2(way[1], way[0])))
+        turned = pose.facing(float(np.arctan2(way[1], way[0])))
+        if depth(turned) <= max(depth(pose), TURNED_DEPTH):
+            out[i] = turned
         if arriving is not None and leaving is not None and np.dot(arriving, leaving) < np.cos(REVERSAL):
             out[i] = replace(out[i], action="stand")
     return out
@@ -210,6 +214,7 @@ def _direction(path: np.ndarray, at_end: bool) -> np.ndarray | None:
 
 
 REVERSAL = np.radians(100.0)  # a walk anchor where the route turns further than this is a stop
+TURNED_DEPTH = 0.02  # m a walk anchor turned to face its way may be inside the scene
 
 
 def standing_spot(floor: np.ndarray, grid, anchor: PlacedAnchor) -> np.ndarray:
@@ -376,7 +381,8 @@ class Pipeline:
         from core.motion.postopt import postoptimise
 
         s, out = request.motion, []
-        poses = walking_through([world_pose(a) for a in anchors], [p.points for p in paths])
+        poses = walking_through([world_pose(a) for a in anchors], [p.points for p in paths],
+                                lambda pose: self._depth(pose, request.body))
         for i, path in enumerate(paths):
             self._guard(check)
             self._report("motion", i, len(paths), f"segment {i + 1} of {len(paths)}")
@@ -388,6 +394,13 @@ class Pipeline:
             out.append(motions)
         self._report("motion", len(paths), len(paths))
         return out
+
+    def _depth(self, pose, body: Phenotype) -> float:
+        """m, how deep a posed anchor's scoring mesh is in the scene at its deepest (floor seen from above)."""
+        with torch.no_grad():
+            m = Motion(pose.trans[None], pose.rotations[None], FPS)
+            v = anny_body().forward(m.pose(), body, topology="scoring").vertices
+            return max(-float(self.motion_scene.support(v.float()).min()), 0.0)
 
     def _joined(self, request: Request, anchors: list[PlacedAnchor], segments: list[list[Motion]]) -> Motion:
         """The chosen segments as one motion; consecutive segments share their boundary frame."""

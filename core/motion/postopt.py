@@ -88,8 +88,9 @@ class PostOptConfig:
     max_lift: float = 0.1  # ...at most (m)
     # A motion's deep vertices come all the way out (what that lifts off its support the settle lowers again);
     # an anchor's keep the margin, as nothing settles it after. Twice the anchors' step: an upper arm pressed
-    # into a mattress next to the shoulder, its pivot, came out too slowly to get under 3 cm.
-    limbs: ClearanceConfig = ClearanceConfig(margin=0.0, lr=0.04)
+    # into a mattress next to the shoulder, its pivot, came out too slowly to get under 3 cm. A motion's frames
+    # bend from under 2 cm deep: a foot brushing a bed's side 2-2.5 cm deep was left in it.
+    limbs: ClearanceConfig = ClearanceConfig(trigger=0.018, margin=0.0, lr=0.04)
 
 
 def _fade(frames: int, blend: int) -> np.ndarray:
