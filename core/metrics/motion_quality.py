@@ -273,7 +273,8 @@ def _stretch(motion: Motion, joints: np.ndarray, a: int, b: int, feet_h: np.ndar
     for (f0, _, p0), (f1, _, p1) in zip(falls, falls[1:]):
         d = pelvis[f1, :2] - pelvis[f0, :2]
         lengths.append(abs(float(np.dot(p1 - p0, d / max(np.linalg.norm(d), 1e-9)))))
-    span = (falls[-1][0] - falls[0][0]) / fps if len(falls) > 1 else 0.0
+    # Two footfalls a frame apart (both feet set down together) say nothing of a rhythm: three or more do.
+    span = (falls[-1][0] - falls[0][0]) / fps if len(falls) > 2 else 0.0
     cadence = (len(falls) - 1) / span if span > 0 else 0.0
     lower = feet_h[a:b].argmin(1)
     on_ground = feet_h[a:b][np.arange(b - a), lower] < CONTACT
