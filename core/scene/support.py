@@ -77,9 +77,23 @@ class Support:
         """(..., 3) world points -> (...) signed distance seen from above, negative inside: the scene's
         SDF, or the height over the floor's top where that is less (under the floor, minus the depth
         whatever the slab's thickness). Differentiable in the points, like SDFGrid."""
+        if self.sdf is not None:
+            return self._field(points)
         over_floor = points[..., 2] - self._floor_at(points[..., :2])
-        over_floor = torch.where(torch.isnan(over_floor), torch.full_like(over_floor, float("inf")), over_floor)
-        return over_floor if self.sdf is None else torch.minimum(self.sdf(points), over_floor)
+        return torch.where(torch.isnan(over_floor), torch.full_like(over_floor, float("inf")), over_floor)
+
+    @cached_property
+    def _field(self) -> SDFGrid:
+        """Both in one volume on the SDF's voxels: the height over the floor is linear in z, so the
+        volume's trilinear lookup gives it exactly (to the SDF's depth range), in one lookup."""
+        sdf = self.sdf
+        nx, ny, nz = sdf.values.shape
+        axes = [sdf.origin[i].item() + sdf.voxel * np.arange(n) for i, n in enumerate((nx, ny, nz))]
+        xy = np.stack(np.meshgrid(axes[0], axes[1], indexing="ij"), -1)
+        floor = self.floor_at(xy)  # (nx, ny)
+        over = np.where(np.isnan(floor)[..., None], np.inf, axes[2][None, None, :] - floor[..., None])
+        values = torch.minimum(sdf.values, torch.from_numpy(over.astype(np.float32)))
+        return SDFGrid(sdf.origin, sdf.voxel, values)
 
     def depth(self, points: np.ndarray) -> np.ndarray:
         """(...) metres each of (..., 3) points is under what supports it (0 when it is not)."""
