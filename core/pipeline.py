@@ -38,6 +38,8 @@ STAGES = ("anchors", "paths", "motion")
 HOLD_SECONDS = 1.0  # a single action has no path: its motion holds the anchor pose this long
 REST_SECONDS = 0.5  # a motion that ends sitting, lying or squatting rests there this long before it ends
 RESTS = ("sit", "lie", "squat")
+REVERSAL = np.radians(100.0)  # a walk anchor where the route turns further than this is a stop
+TURNED_DEPTH = 0.02  # m a walk anchor turned to face its way may be inside the scene
 SPOT_REACH = 1.0  # m from an anchor's standing spot to the walkable floor its paths start from ...
 BED_REACH = 1.8  # ... and from a lying pelvis, which may be in the middle of a wide bed
 
@@ -211,10 +213,6 @@ def _direction(path: np.ndarray, at_end: bool) -> np.ndarray | None:
     d = path[-1] - path[max(0, len(path) - 3)] if at_end else path[min(len(path) - 1, 2)] - path[0]
     n = np.linalg.norm(d)
     return d / n if n > 1e-3 else None
-
-
-REVERSAL = np.radians(100.0)  # a walk anchor where the route turns further than this is a stop
-TURNED_DEPTH = 0.02  # m a walk anchor turned to face its way may be inside the scene
 
 
 def standing_spot(floor: np.ndarray, grid, anchor: PlacedAnchor) -> np.ndarray:

@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import torch
 from scipy.ndimage import gaussian_filter1d
+from scipy.spatial.transform import Rotation
 
 from core.body.anny_body import anny_body
 from core.body.skeleton import INDEX, heading_of
@@ -64,7 +65,7 @@ UPRIGHT_SECONDS = 3.0  # s before settling in (after getting up) in which the pe
 SETTLE_MARGIN = 0.02  # m from the resting pelvis height that counts as settled
 REST_SECONDS = 0.2  # s a settled body rests before its motion ends (else it is cut off mid-way)
 STILL = 0.05  # m every joint stays within of its rest position while a body has not started to get up
-FOOT_JOINTS = {"left": ("left_ankle", "left_foot"), "right": ("right_ankle", "right_foot")}
+FEET = {"left": ("left_ankle", "left_foot"), "right": ("right_ankle", "right_foot")}  # ankle, then ball
 DOWN = {"sit": "sit-down", "squat": "squat-down", "lie": "lie-down"}
 UP = {"sit": "stand-up", "squat": "rise", "lie": "get-up"}
 
@@ -94,7 +95,7 @@ class Transition:
     stop: int  # the frame it was upright (up) or came to rest (down); the last frame when it did not
     seconds: float
     fall_speed: float  # m/s, the fastest the pelvis drops in it
-    settled: bool  # a down transition that comes to rest before the motion ends
+    settled: bool  # it came to rest (down) or got upright (up) before the motion ended
 
 
 @dataclass
@@ -206,8 +207,6 @@ def _under(motion: Motion, support: Support, batch: int = 128) -> tuple[np.ndarr
 
 
 def _root_turn(motion: Motion) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
     r = Rotation.from_rotvec(motion.rotations[:, 0].astype(np.float64))
     turn = np.zeros(len(motion))
     if len(motion) > 1:
@@ -228,7 +227,7 @@ def _feet(joints: np.ndarray, grounded: dict[str, float], support: Support, fps:
     height, planted, speed = [], [], []
     for side in ("left", "right"):
         h, v = [], []
-        for name in FOOT_JOINTS[side]:
+        for name in FEET[side]:
             p = joints[:, INDEX[name]]
             ground = np.nan_to_num(support.floor_at(p[:, :2]), nan=0.0)
             h.append(p[:, 2] - ground - grounded[name])
@@ -251,7 +250,7 @@ def _footfalls(planted: np.ndarray, joints: np.ndarray) -> list[tuple[int, int, 
         for a, b in true_runs(~flags):
             if 0 < a and b < len(flags) and b - a <= 2:
                 flags[a:b] = True
-        xy = joints[:, [INDEX[n] for n in FOOT_JOINTS[side]], :2].mean(1)
+        xy = joints[:, [INDEX[n] for n in FEET[side]], :2].mean(1)
         for a, b in true_runs(flags):
             if b - a >= 3 and a > 1:  # a foot already down when the stretch begins did not step there
                 falls.append((int(a), foot, np.median(xy[a:b], axis=0)))
@@ -293,8 +292,6 @@ def _stretch(motion: Motion, joints: np.ndarray, a: int, b: int, feet_h: np.ndar
 
 
 def _root_matrices(rotvecs: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
     return Rotation.from_rotvec(np.asarray(rotvecs, np.float64)).as_matrix()
 
 
