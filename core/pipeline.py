@@ -38,7 +38,7 @@ STAGES = ("anchors", "paths", "motion")
 HOLD_SECONDS = 1.0  # a single action has no path: its motion holds the anchor pose this long
 REST_SECONDS = 0.5  # a motion that ends sitting, lying or squatting rests there this long before it ends
 RESTS = ("sit", "lie", "squat")
-REVERSAL = np.radians(100.0)  # a walk anchor where the route turns further than this is a stop
+REVERSAL = np.radians(60.0)  # a walk anchor where the route turns further than this is a stop
 TURNED_DEPTH = 0.02  # m a walk anchor turned to face its way may be inside the scene
 SPOT_REACH = 1.0  # m from an anchor's standing spot to the walkable floor its paths start from ...
 BED_REACH = 1.8  # ... and from a lying pelvis, which may be in the middle of a wide bed
@@ -194,8 +194,10 @@ def walking_through(poses: list, paths: list[np.ndarray], depth: Callable[[objec
     for i, pose in enumerate(poses):
         if pose.action != "walk" or not paths:
             continue
-        arriving = _direction(paths[i - 1], at_end=True) if i > 0 else None
-        leaving = _direction(paths[i], at_end=False) if i < len(paths) else None
+        here = pose.trans[:2]
+        arriving = _direction(np.vstack([np.asarray(paths[i - 1], float).reshape(-1, 2), here])[::-1]) if i > 0 else None
+        leaving = _direction(np.vstack([here, np.asarray(paths[i], float).reshape(-1, 2)])) if i < len(paths) else None
+        arriving = None if arriving is None else -arriving
         way = arriving if arriving is not None else leaving
         if way is None:
             continue
@@ -207,10 +209,14 @@ def walking_through(poses: list, paths: list[np.ndarray], depth: Callable[[objec
     return out
 
 
-def _direction(path: np.ndarray, at_end: bool) -> np.ndarray | None:
-    """The unit direction a (K, 2) path arrives in (or leaves in), over its last (first) few vertices."""
-    path = np.asarray(path, float).reshape(-1, 2)
-    d = path[-1] - path[max(0, len(path) - 3)] if at_end else path[min(len(path) - 1, 2)] - path[0]
+def _direction(path: np.ndarray, reach: float = 0.5) -> np.ndarray | None:
+    """The unit direction a (K, 2) path leaves its first point in, towards its point `reach` m on (the
+    path a body walks is joined to the anchor's pelvis, which may lie off the planned path's end)."""
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    if s[-1] < 1e-3:
+        return None
+    u = min(reach, s[-1])
+    d = np.array([np.interp(u, s, path[:, 0]), np.interp(u, s, path[:, 1])]) - path[0]
     n = np.linalg.norm(d)
     return d / n if n > 1e-3 else None
 
