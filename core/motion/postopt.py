@@ -312,7 +312,8 @@ def _swings(pin: np.ndarray, weight: np.ndarray, floor: float, fps: float,
             cfg: PostOptConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Where a foot swings between two stances (heel or toe down) no more than cfg.max_swing apart:
     (N,) the frames, and (N, 2), (N,) its ankle's path, from where it left the ground (`pin`, (N, 2),
-    the ankle's target in stance) to where it lands along an eased line, raised in an arc."""
+    the ankle's target in stance) to where it lands along a straight line (_swing_progress's pace),
+    raised in an arc."""
     gap, xy, z = np.zeros(len(pin), bool), pin.copy(), np.full(len(pin), floor)
     stances = true_runs(weight >= 1.0)
     for (_, a), (b, _) in zip(stances, stances[1:]):
