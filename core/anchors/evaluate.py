@@ -5,7 +5,7 @@ how each pose's anchor is then chosen:
 - Baseline: the best-scoring placement (POSA-style), no penalty, no sampling;
 - +S: the same-action penalty against the anchors already placed, and sampling among the top;
 - +S+R: +S, then moved by the PlaceRefiner;
-each without and with the rigid post-optimisation. Diversity (DESIGN.md §7): K-means (K = 20) on
+each without and with the rigid post-optimisation. Diversity (the paper's Table 1 measure): K-means (K = 20) on
 (theta, t, phi) = "Anchor" and on (t, phi) = "Position"; the entropy of the cluster sizes (natural
 log) and the mean distance of the anchors to their centroid, averaged over rooms and actions.
 Fit, in place of the user study: non-collision (share of body vertices not inside the scene) and

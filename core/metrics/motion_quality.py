@@ -29,7 +29,7 @@ from scipy.spatial.transform import Rotation
 from core.body.anny_body import anny_body
 from core.body.skeleton import INDEX, heading_of
 from core.data.motion import Motion
-from core.metrics.physical import grounded_heights, joints_of
+from core.metrics.physical import FOOT_JOINTS, grounded_heights, joints_of
 from core.runs import true_runs
 from core.scene.support import Support
 
@@ -362,7 +362,7 @@ def motion_quality(motion: Motion, support: Support | None = None,
     skeleton = anny_body().skeleton(motion.phenotype)
     stand = anny_body().standing_pelvis_height(motion.phenotype)
     joints = joints_of(motion, skeleton)
-    grounded = dict(zip(("left_ankle", "right_ankle", "left_foot", "right_foot"), grounded_heights(skeleton, stand)))
+    grounded = dict(zip(FOOT_JOINTS, grounded_heights(skeleton, stand)))
     feet_h, planted, feet_v = _feet(joints, grounded, support, motion.fps)
     feet_under, body_under = _under(motion, support)
     walking = _walking(motion)

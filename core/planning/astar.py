@@ -1,4 +1,4 @@
-"""A* on the 8-connected floor grid with the paper's feasibility costs (DESIGN.md §6 "Stage 2").
+"""A* on the 8-connected floor grid with the paper's feasibility costs (its stage 2).
 
 A move from cell p to its neighbour q costs its length (1 or sqrt 2 cells) plus w * (1 - m(p, q)),
 where m in [0, 1] is the move's feasibility (the Neural Mapper's output; m = 1 everywhere is

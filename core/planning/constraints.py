@@ -1,4 +1,4 @@
-"""User constraints on stage-2 paths: painted masks over the floor grid (DESIGN.md §6 "Constraints").
+"""User constraints on stage-2 paths: painted masks over the floor grid.
 
 `block` cells are taken out of the walkable floor: no path enters them. `avoid` cells stay walkable
 but every move into one has feasibility m = 0, so paths go round them when they reasonably can and
