@@ -22,6 +22,15 @@ from core.data.motion import FPS, Motion
 from core.data.static_poses import (StaticPose, sample_lie, sample_sit, sample_squat, sample_stand, settle)
 
 
+# Seconds each blend takes. Measured from the last upright frame to the whole body at rest, sitting down
+# takes about half its blend (the pelvis moves over the floor first), lying down the sit plus the lie.
+SIT_SECONDS = (2.0, 3.2)
+SQUAT_SECONDS = (1.8, 2.8)
+LIE_SECONDS = (1.8, 2.6)  # from sitting on the bed's edge to lying
+REST_SECONDS = (0.3, 0.7)  # at rest in the pose before the motion ends (or, reversed, before getting up)
+LIE_SIDES = ("back", "left_side", "right_side")  # rolling onto the front would need a keyframe of its own
+
+
 def _smooth(u: np.ndarray) -> np.ndarray:
     return u * u * (3 - 2 * u)
 
@@ -60,6 +69,12 @@ def _blend(start: StaticPose, start_xy: np.ndarray, end: StaticPose, end_xy: np.
     return trans, rot
 
 
+def _rest(trans: np.ndarray, rot: np.ndarray, rng: np.random.Generator, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """The last pose held for a moment."""
+    n = int(round(rng.uniform(*REST_SECONDS) * fps))
+    return np.concatenate([trans, np.repeat(trans[-1:], n, 0)]), np.concatenate([rot, np.repeat(rot[-1:], n, 0)])
+
+
 def _plant(rot: np.ndarray, trans: np.ndarray, feet: dict, lift: np.ndarray | None = None) -> None:
     """Re-solve both legs every frame so the ankles stay flat at the world `feet` positions, raised
     by `lift` (N,) metres where given (a foot leaving the floor straight up)."""
@@ -93,14 +108,16 @@ def _motion(trans, rot, fps, action_from: str, action_to: str, meta: dict) -> Mo
     return Motion.from_matrices(trans, rot, fps=fps, actions=actions, meta=meta)
 
 
-def sit_down(rng: np.random.Generator, seat: float | None = None, fps: float = FPS) -> Motion:
-    """Stand in front of a seat (facing away from it) and sit down on it."""
+def sit_down(rng: np.random.Generator, seat: float | None = None, fps: float = FPS, rest: bool = True) -> Motion:
+    """Stand in front of a seat (facing away from it) and sit down on it (and rest there a moment)."""
     sit = sample_sit(rng, seat, legs=("together", "apart"))
     feet = sit.params["feet"]
     stand, stand_xy = _stand_matching(feet, rng)
     settle([sit, stand])
-    trans, rot = _blend(stand, stand_xy, sit, np.zeros(2), rng.uniform(1.2, 2.0), fps, feet,
+    trans, rot = _blend(stand, stand_xy, sit, np.zeros(2), rng.uniform(*SIT_SECONDS), fps, feet,
                         lean=np.radians(rng.uniform(25, 40)))
+    if rest:
+        trans, rot = _rest(trans, rot, rng, fps)
     return _motion(trans, rot, fps, "stand", "sit", {"generator": "sit_down", **_plain(sit.params), "feet": feet})
 
 
@@ -110,18 +127,19 @@ def squat_down(rng: np.random.Generator, fps: float = FPS) -> Motion:
     stand, stand_xy = _stand_matching(feet, rng)
     stand_xy = np.array([stand_xy[0], 0.0])
     settle([squat, stand])
-    trans, rot = _blend(stand, stand_xy, squat, np.zeros(2), rng.uniform(1.0, 1.6), fps, feet,
-                        lean=np.radians(rng.uniform(5, 15)))
+    trans, rot = _rest(*_blend(stand, stand_xy, squat, np.zeros(2), rng.uniform(*SQUAT_SECONDS), fps, feet,
+                               lean=np.radians(rng.uniform(5, 15))), rng, fps)
     return _motion(trans, rot, fps, "stand", "squat", {"generator": "squat_down", **_plain(squat.params)})
 
 
 def lie_down(rng: np.random.Generator, bed: float | None = None, fps: float = FPS) -> Motion:
-    """Sit down on the edge of a bed, then lie back along it and lift the legs onto it."""
+    """Sit down on the edge of a bed, then lie back along it (on the back or on a side) and lift the
+    legs onto it."""
     bed = float(bed if bed is not None else rng.uniform(0.45, 0.6))
-    first = sit_down(rng, bed, fps)
+    first = sit_down(rng, bed, fps, rest=False)
     edge = StaticPose("sit", first.pose([-1]).rotations[0].double().numpy(), bed)
     edge.pelvis_height = float(first.trans[-1, 2] - bed)
-    lie = sample_lie(rng, bed, sides=("back",))
+    lie = sample_lie(rng, bed, sides=LIE_SIDES)
     # Lie along the bed (the y axis), back on it: turn the canonical +x-lying pose by 90 degrees.
     turn = rng.choice([-1.0, 1.0]) * np.pi / 2
     lie.rotations[0] = Rotation.from_rotvec([0.0, 0.0, turn]).as_matrix() @ lie.rotations[0]
@@ -132,10 +150,11 @@ def lie_down(rng: np.random.Generator, bed: float | None = None, fps: float = FP
     mid.rotations[0] = (Rotation.from_rotvec([0.0, 0.0, turn / 2]).as_matrix() @ edge.rotations[0]
                         @ Rotation.from_rotvec([np.radians(-50), 0.0, 0.0]).as_matrix())
     mid.pelvis_height = (edge.pelvis_height + lie.pelvis_height) / 2
-    duration = rng.uniform(1.6, 2.4)
+    duration = rng.uniform(*LIE_SECONDS)
     t1, r1 = _blend(edge, np.zeros(2), mid, np.array([-0.2, 0.0]), duration / 2, fps, None, lean=0.0)
     _lift_feet_first(r1, t1, first.meta["feet"])
-    t2, r2 = _blend(mid, np.array([-0.2, 0.0]), lie, np.array([-0.45, 0.0]), duration / 2, fps, None, lean=0.0)
+    t2, r2 = _rest(*_blend(mid, np.array([-0.2, 0.0]), lie, np.array([-0.45, 0.0]), duration / 2, fps, None,
+                           lean=0.0), rng, fps)
     whole = np.concatenate([first.pose().trans.double().numpy(), t1[1:], t2[1:]])
     rots = np.concatenate([first.pose().rotations.double().numpy(), r1[1:], r2[1:]])
     actions = np.concatenate([first.actions, np.full(len(t1) + len(t2) - 2, "lie")])

@@ -36,9 +36,9 @@ class WalkStyle:
 
     @classmethod
     def sample(cls, rng: np.random.Generator) -> "WalkStyle":
-        speed = rng.uniform(0.8, 1.6)
-        # Step length grows with speed (cadence 1.45-2.1 Hz over 0.8-1.6 m/s, as people walk).
-        step = 0.55 + 0.2 * (speed - 0.8) / 0.8 + rng.normal(0, 0.02)
+        speed = rng.uniform(0.8, 1.4)  # between furniture, not along a street
+        # Step length grows with speed (cadence 1.55-1.95 steps/s over 0.8-1.4 m/s, as people walk).
+        step = 0.52 + 0.2 * (speed - 0.8) / 0.6 + rng.normal(0, 0.02)
         return cls(speed, float(step), rng.uniform(0.14, 0.22), rng.uniform(0.06, 0.12),
                    rng.uniform(0.25, 0.5), rng.uniform(0.02, 0.1), rng.uniform(0.6, 1.0))
 

@@ -61,8 +61,9 @@ PLANT_SPEED = 0.7  # m/s: a foot joint on the ground and slower than this is pla
 # landing in the real clips slides up to 2 cm)
 LIFT = 0.05  # m above its flat-standing height: a foot this high has been lifted clear
 UPRIGHT_MARGIN = 0.03  # m under its highest nearby that a pelvis is still upright (walking or standing)
-UPRIGHT_SECONDS = 3.0  # s before settling in (after getting up) in which the pelvis's highest is looked for
-SETTLE_MARGIN = 0.02  # m from the resting pelvis height that counts as settled
+UPRIGHT_TILT = 35.0  # degrees from the vertical an upright trunk leans at most
+UPRIGHT_SECONDS = 8.0  # s before settling in (after getting up) in which the pelvis's highest is looked for: longer than
+# the slowest get-up (a body on its side may lie higher than it sits on the edge of the bed)
 REST_SECONDS = 0.2  # s a settled body rests before its motion ends (else it is cut off mid-way)
 STILL = 0.05  # m every joint stays within of its rest position while a body has not started to get up
 FEET = {"left": ("left_ankle", "left_foot"), "right": ("right_ankle", "right_foot")}  # ankle, then ball
@@ -302,17 +303,28 @@ def _walking(motion: Motion) -> np.ndarray:
     return gaussian_filter1d(speed, motion.fps / 10, mode="nearest") > WALK_SPEED
 
 
+def _upright(z: np.ndarray, joints: np.ndarray, rest: tuple[int, int], frames: slice) -> np.ndarray:
+    """(len of `frames`,) a body stands or walks: its trunk (pelvis to neck) within UPRIGHT_TILT of the
+    vertical, its pelvis above the rest's lowest and within UPRIGHT_MARGIN of its highest so among
+    `frames`. The trunk matters: a body on its side on a high bed has its pelvis as high as standing."""
+    trunk = joints[frames, INDEX["neck"]] - joints[frames, INDEX["pelvis"]]
+    tall = trunk[:, 2] > math.cos(math.radians(UPRIGHT_TILT)) * np.linalg.norm(trunk, axis=1)
+    zf = z[frames]
+    tall &= zf > z[rest[0]:rest[1]].min() + UPRIGHT_MARGIN
+    return tall & (zf >= (zf[tall].max() if tall.any() else np.inf) - UPRIGHT_MARGIN)
+
+
 def _transitions(motion: Motion, joints: np.ndarray, support: Support) -> list[Transition]:
     """Up and down transitions at the anchors the motion's per-frame actions name (sit, lie, squat).
 
     A run of frames labelled with such actions (a lie may pass through sitting on the bed's edge) is one
     rest, a lie if it has one; it holds its anchor at the motion's first or last frame, or else where the
-    pelvis is lowest. Settling
-    in runs from the last frame the pelvis is upright (within UPRIGHT_MARGIN of its highest in the
-    UPRIGHT_SECONDS before) to it coming to rest (within SETTLE_MARGIN of the anchor's height, and staying
-    there REST_SECONDS at least, or it was cut off); getting up runs from the last frame the whole body
-    is still within STILL of the anchor's pose (a body sits up before its pelvis rises) to upright (the
-    same margin of its highest in the UPRIGHT_SECONDS after)."""
+    pelvis is lowest. Settling in runs from the last frame the body is upright (`_upright`, in the
+    UPRIGHT_SECONDS before) to the whole body coming to rest (every joint within STILL of the anchor's
+    pose, and staying there REST_SECONDS at least, or it was cut off: a body lying back onto a bed has
+    long reached the mattress's height with its pelvis); getting up runs the other way, from the last
+    frame the whole body is still within STILL of the anchor's pose (a body sits up before its pelvis
+    rises) to the first it is upright in the UPRIGHT_SECONDS after."""
     if motion.actions is None or len(motion) < 2:
         return []
     fps, z = motion.fps, motion.trans[:, 2].astype(np.float64)
@@ -327,22 +339,21 @@ def _transitions(motion: Motion, joints: np.ndarray, support: Support) -> list[T
             continue
         action = "lie" if "lie" in labels[a:b] else labels[a]
         anchor = 0 if a == 0 else last if b == len(z) else a + int(np.argmin(z[a:b]))
-        resting = np.abs(z - z[anchor]) <= SETTLE_MARGIN
+        still = np.linalg.norm(joints - joints[anchor], axis=-1).max(1) <= STILL
         if a > 0:
             lo = max(0, anchor - window)
-            upright = np.flatnonzero(z[lo:anchor + 1] >= z[lo:anchor + 1].max() - UPRIGHT_MARGIN)
-            t0 = lo + int(upright[-1])
-            away = np.flatnonzero(~resting[t0:anchor + 1])
+            upright = np.flatnonzero(_upright(z, joints, (a, b), slice(lo, anchor + 1)))
+            t0 = lo + (int(upright[-1]) if len(upright) else 0)
+            away = np.flatnonzero(~still[t0:anchor + 1])
             t1 = t0 + (int(away[-1]) + 1 if len(away) else 0)
-            gone = np.flatnonzero(~resting[t1:b])
+            gone = np.flatnonzero(~still[t1:b])
             rest = (int(gone[0]) if len(gone) else b - t1) - 1
             out.append(Transition(DOWN[action], t0, t1, (t1 - t0) / fps, float(drop[t0:t1 + 1].max(initial=0.0)),
                                   bool(rest >= REST_SECONDS * fps)))
         if b < len(z):
-            moved = np.linalg.norm(joints[anchor:b] - joints[anchor], axis=-1).max(1) > STILL
+            moved = ~still[anchor:b]
             t0 = anchor + (int(np.argmax(moved)) - 1 if moved.any() else b - 1 - anchor)
-            ahead = z[t0:t0 + window + 1]
-            up = np.flatnonzero((ahead >= ahead.max() - UPRIGHT_MARGIN) & (ahead > z[anchor] + UPRIGHT_MARGIN))
+            up = np.flatnonzero(_upright(z, joints, (a, b), slice(t0, t0 + window + 1)))
             t1 = t0 + int(up[0]) if len(up) else last
             out.append(Transition(UP[action], t0, t1, (t1 - t0) / fps, float(drop[t0:t1 + 1].max(initial=0.0)),
                                   bool(len(up))))

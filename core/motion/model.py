@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import torch
 from torch import nn
 
-from core.body.rotations import matrix_to_rot6d
+from core.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle, matrix_to_rot6d, rot6d_to_matrix
 from core.body.skeleton import INDEX, NUM_JOINTS, Skeleton, standing_root
 from core.data.actions import ACTIONS
 from core.models.train import TrainState
@@ -63,6 +63,7 @@ class MotionConfig:
     kl_warmup: float = 0.3
     teacher_forcing: float = 0.5  # share of samples whose synthesizer reads the true trajectory
     hold_tokens: float = 10.0  # tokens over which the hold of an output on its anchor fades (half a short segment at most)
+    hold_rotations: bool = False  # the root orientation is held by turning it (`hold_orientation`), not by adding 6D
     stand_height: float = 0.93  # m, standing pelvis height of the planned trajectory (set by training)
     # Segment length: frames = start_frames[start action] + end_frames[end action] + frames_per_metre * path
     # length, fitted to the training data (core.motion.training).
@@ -80,6 +81,11 @@ def _smoothstep(x: torch.Tensor) -> torch.Tensor:
 def _take(x: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
     """x (B, N, F), index (B, M) -> (B, M, F)."""
     return torch.gather(x, 1, index[..., None].expand(-1, -1, x.shape[-1]))
+
+
+def _take_rotation(rot: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """rot (B, N, 3, 3), index (B,) -> (B, 3, 3)."""
+    return rot[torch.arange(len(rot)), index]
 
 
 def _masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -141,22 +147,48 @@ class MotionModel(nn.Module):
         known = batch["end"][:, -1:, None] > 0.5
         return torch.where(known, w_end * out + (1 - w_end) * batch["end"][:, None, :ROOT_FEATURES], out)
 
-    def hold(self, x: torch.Tensor, first: torch.Tensor, final: torch.Tensor, known: torch.Tensor,
-             mask: torch.Tensor) -> torch.Tensor:
-        """Hold (B, N, F) outputs on `first` at token 0 and, where `known`, on `final` at the last real
-        token, each correction fading out over hold_tokens (smoothly, never past half the segment)."""
+    def _fades(self, known: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(B, N) weights of the hold on the first and on the last real token (1 there, fading out over
+        hold_tokens, smoothly, never past half the segment; none at an unknown end), and the last token."""
         last = mask.sum(1) - 1
         width = (last.float() / 2).clamp(1.0, self.config.hold_tokens)[:, None]
         i = torch.arange(mask.shape[1], dtype=torch.float32)[None]
         f_start = (1 - _smoothstep(i / width)) * mask
         f_end = (1 - _smoothstep((last[:, None] - i) / width)) * mask * known[:, None]
+        return f_start, f_end, last
+
+    def hold(self, x: torch.Tensor, first: torch.Tensor, final: torch.Tensor, known: torch.Tensor,
+             mask: torch.Tensor) -> torch.Tensor:
+        """Hold (B, N, F) outputs on `first` at token 0 and, where `known`, on `final` at the last real
+        token, each correction added in full there and fading out (`_fades`)."""
+        f_start, f_end, last = self._fades(known, mask)
         x_last = _take(x, last[:, None])
         return x + f_start[..., None] * (first[:, None] - x[:, :1]) + f_end[..., None] * (final[:, None] - x_last)
 
+    def hold_orientation(self, rot: torch.Tensor, first: torch.Tensor, final: torch.Tensor, known: torch.Tensor,
+                         mask: torch.Tensor) -> torch.Tensor:
+        """The hold of (B, N, 3, 3) root orientations on `first` / `final` (B, 3, 3) as rotations: each
+        correction is a turn, applied in full at its end token and a fading share of its angle after.
+        Added 6D vectors would turn at an uneven rate, all at once where the two orientations are half a
+        turn apart (a body getting up from lying on its side)."""
+        f_start, f_end, last = self._fades(known, mask)
+        to_first = matrix_to_axis_angle(first @ rot[:, 0].transpose(-1, -2))
+        to_final = matrix_to_axis_angle(final @ _take_rotation(rot, last).transpose(-1, -2))
+        turn = axis_angle_to_matrix(f_start[..., None] * to_first[:, None] + f_end[..., None] * to_final[:, None])
+        return turn @ rot
+
     def _held_root(self, residual: torch.Tensor, batch: dict[str, torch.Tensor], base_n: torch.Tensor) -> torch.Tensor:
         known = batch["end"][:, -1].to(residual)
-        return self.hold(base_n + residual, self.norm_root(batch["start"][:, :ROOT_FEATURES]),
-                         self.norm_root(batch["end"][:, :ROOT_FEATURES]), known, batch["mask"])
+        first, final = batch["start"][:, :ROOT_FEATURES], batch["end"][:, :ROOT_FEATURES]
+        x = base_n + residual
+        held = self.hold(x, self.norm_root(first), self.norm_root(final), known, batch["mask"])
+        if not self.config.hold_rotations:
+            return held
+        orient = slice(ROOT_FEATURES - 6, ROOT_FEATURES)
+        rot = self.hold_orientation(rot6d_to_matrix(self.raw_root(x)[..., orient]), rot6d_to_matrix(first[:, orient]),
+                                    rot6d_to_matrix(final[:, orient]), known, batch["mask"])
+        raw = torch.cat([self.raw_root(held)[..., :orient.start], matrix_to_rot6d(rot)], -1)
+        return self.norm_root(raw)
 
     def _held_body(self, out: torch.Tensor, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         """The synthesizer's output split into the held pose (B, N, 126) and contact logits (B, N, 0 or 4)."""

@@ -236,7 +236,7 @@ FULL = Recipe(motions=1000, train=TrainConfig(epochs=20, batch_size=32, lr=8e-4,
                                                warmup_steps=40, log_every=50, max_minutes=8.3))
 QUICK = Recipe(motions=6, train=TrainConfig(epochs=25, batch_size=4, lr=1e-3, log_every=0))
 # Hours on one core, twice the segments: run in the background, resumed from its last epoch when run again.
-LONG = Recipe(motions=2000, train=TrainConfig(epochs=70, batch_size=32, lr=8e-4, weight_decay=1e-4,
+LONG = Recipe(motions=2000, train=TrainConfig(epochs=60, batch_size=32, lr=8e-4, weight_decay=1e-4,
                                                warmup_steps=200, log_every=50))
 RECIPES = {"quick": QUICK, "full": FULL, "long": LONG}
 
@@ -267,7 +267,8 @@ def train_motion(out_path: str | Path = DEFAULT_CHECKPOINT, quick: bool = False,
     from core.body.anny_body import anny_body
 
     cfg = replace(base, **fit_frames(arrays)) if arrays["whole"].any() else base
-    cfg = replace(cfg, stand_height=anny_body().standing_pelvis_height(), trajectory_motion=True, contacts=True)
+    cfg = replace(cfg, stand_height=anny_body().standing_pelvis_height(), trajectory_motion=True, contacts=True,
+                  hold_rotations=True)
     data_seconds = time.perf_counter() - t0
     torch.manual_seed(seed)
     model = MotionModel(cfg)

@@ -144,3 +144,18 @@ def test_planned_trajectory_runs_from_anchor_to_anchor(motions):
     known = data["end"][:, -1] > 0.5
     assert torch.allclose(base[rows, last][known], data["root"][rows, last][known], atol=1e-4)
     assert torch.isfinite(base).all()
+
+
+def test_the_root_is_held_by_turning_it_at_an_even_rate():
+    """Getting up from lying on a side, the anchor's root is ~170 degrees from an upright output: held
+    as a rotation it turns there evenly (added 6D vectors would flip in a token or two)."""
+    from core.body.rotations import axis_angle_to_matrix, geodesic_angle
+
+    model = MotionModel(replace(TINY, hold_rotations=True, hold_tokens=10.0))
+    upright = axis_angle_to_matrix(torch.zeros(1, 40, 3))
+    lying = axis_angle_to_matrix(torch.tensor([[0.0, np.radians(170.0), 0.0]], dtype=torch.float32))
+    held = model.hold_orientation(upright, lying, upright[:, -1], torch.ones(1), torch.ones(1, 40, dtype=torch.bool))
+    assert geodesic_angle(held[0, 0], lying[0]) < 1e-4 and geodesic_angle(held[0, -1], upright[0, -1]) < 1e-4
+    steps = torch.rad2deg(geodesic_angle(held[0, 1:], held[0, :-1]))
+    assert steps.sum() == pytest.approx(170.0, abs=0.5)
+    assert steps.max() < 1.6 * 170.0 / 10  # smoothstep's peak rate over the hold's ten tokens

@@ -99,6 +99,24 @@ def test_a_get_up_is_timed_from_the_first_movement_to_standing():
     assert 1.5 < t.seconds < 3.5 and t.fall_speed < q.bounds.fall_speed
 
 
+@pytest.mark.parametrize("make", ["sit_down", "stand_up", "squat_down", "rise", "lie_down", "get_up"])
+def test_the_data_generator_moves_at_human_speed(make):
+    """What the network learns from sits, squats and stands in 0.6-2.5 s and lies down or gets up from a
+    bed (on its back or a side, where the pelvis lies as high as it stands) in 2-6 s, timed to the body
+    at rest."""
+    from core.data import transitions
+
+    bounds = motion_quality(_standing(3)).bounds
+    sides = set()
+    for seed in range(4):
+        m = getattr(transitions, make)(np.random.default_rng(seed))
+        sides.add(m.meta.get("side"))
+        (t,) = motion_quality(m).transitions
+        lo, hi = bounds.getup_seconds if "lie" in make or "get" in make else bounds.sit_seconds
+        assert t.settled and lo <= t.seconds <= hi and t.fall_speed < bounds.fall_speed, (seed, t)
+    assert "lie" not in make and "get" not in make or len(sides) > 1
+
+
 def test_a_sit_that_drops_is_a_fall_and_one_cut_off_does_not_settle():
     m = _standing(60)
     stand = m.trans[0, 2]
