@@ -8,8 +8,10 @@ motion FD compares against. Rows, each without and with the post-optimisation (c
   the same path, with fresh random style;
 - Ours*: the MotionSynthesizer on the planned path used directly as trajectory (no PathRefiner);
 - Ours: PathRefiner + MotionSynthesizer.
-FD (DESIGN.md §7) is computed on the encoder's features of 2 s windows; "FD walk (real)" compares the
-walking windows with the real retargeted walk clips. APD: mean pairwise distance between the samples
+FD is computed on the encoder's features of 2 s windows; "FD walk (real)" compares the windows that
+lie wholly inside a walking stretch (core.metrics.motion_quality, read from the motion itself, the same
+for every row) with the real retargeted walk clips, and a glide control (the procedural motions with
+their legs frozen) gives the scale it is read on. APD: mean pairwise distance between the samples
 of one anchor pair (pelvis position + axis-angle of every joint, resampled to a common length),
 averaged over pairs. Non-collision: share of scoring-mesh vertices with SDF > -2 cm; contact: share of
 frames with a vertex within 2 cm of a surface; foot skate: stance sliding of the foot joints (cm per
@@ -25,13 +27,14 @@ from __future__ import annotations
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg
 import torch
 
 from core.body.anny_body import anny_body
+from core.body.skeleton import INDEX
 from core.data.motion import Motion
 from core.metrics.diversity import apd, resample_frames
 from core.metrics.motion_quality import MotionQuality, motion_quality
@@ -122,8 +125,35 @@ def _vertices_sdf(case: Case, m: Motion) -> np.ndarray:
         return case.scene.support(v).numpy()
 
 
-def _walking(m: Motion, mid: np.ndarray) -> np.ndarray:
-    return np.asarray(m.actions)[mid] == "walk"
+def walking_features(encoder: MotionEncoder, motions: list[Motion], reports: list[MotionQuality]) -> np.ndarray:
+    """Features of the windows that lie wholly inside a walking stretch of their motion's quality report:
+    walking as anyone reading the motion would find it. A row's own per-frame labels would let in its
+    getting up and settling in wherever the pelvis drifts faster than a walk."""
+    half = encoder.config.window // 2
+    parts = []
+    for m, q in zip(motions, reports):
+        inside = np.zeros(len(m) + 1, int)
+        for s in q.stretches:
+            inside[s.start:s.stop] = 1
+        run = np.concatenate([[0], np.cumsum(inside)])  # walking frames before each frame
+
+        def whole(_, mid, run=run):
+            lo, hi = np.clip(mid - half, 0, len(m)), np.clip(mid + half, 0, len(m))
+            return (run[hi] - run[lo]) == hi - lo
+
+        parts.append(encode(encoder, [m], frames=whole))
+    return np.concatenate(parts) if parts else np.zeros((0, encoder.config.feature), np.float32)
+
+
+def glide_control(motions: list[Motion]) -> list[Motion]:
+    """The motions with their legs frozen in the first frame's pose: a glide, the scale FD walk is read on."""
+    legs = [INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("hip", "knee", "ankle", "foot")]
+    out = []
+    for m in motions:
+        rot = m.rotations.copy()
+        rot[:, legs] = rot[:1, legs]
+        out.append(replace(m, rotations=rot, contacts=None))
+    return out
 
 
 def _end_error(m: Motion, case: Case, skel) -> float:
@@ -139,8 +169,9 @@ def summarise(samples: list[list[Motion]], cases: list[Case], encoder: MotionEnc
     skel = anny_body().skeleton()
     grounded = grounded_heights(skel, anny_body().standing_pelvis_height())
     motions = [m for ms in samples for m in ms]
+    reports = [motion_quality(m, case.scene.support) for case, ms in zip(cases, samples) for m in ms]
     feats = encode(encoder, motions)
-    walk = encode(encoder, motions, frames=_walking)
+    walk = walking_features(encoder, motions, reports)
     apds = [apd(np.stack([np.concatenate([resample_frames(m.trans, APD_FRAMES).ravel(),
                                           resample_frames(m.rotations, APD_FRAMES).ravel()]) for m in ms]))
             for ms in samples]
@@ -153,7 +184,7 @@ def summarise(samples: list[list[Motion]], cases: list[Case], encoder: MotionEnc
             skate.append(foot_report(joints_of(m, skel), grounded).skate_mean)
             ends.append(_end_error(m, case, skel))
     fd_walk = frechet_distance(walk, real_walk)
-    quality = quality_figures([motion_quality(m, case.scene.support) for case, ms in zip(cases, samples) for m in ms])
+    quality = quality_figures(reports)
     return [frechet_distance(feats, reference), float(np.mean(apds)), fd_walk, float(np.mean(free)),
             float(np.mean(touch)), 100 * float(np.mean(skate)), 100 * float(np.max(ends)), *quality]
 
@@ -220,6 +251,9 @@ def table3(scenes: int = 10, samples: int = 5, seed: int = 0, progress: Callable
             progress(f"table 3: segment {k + 1}/{len(cases)}")
     reference = encode(encoder, [c.reference for c in cases])
     real_walk = real_walk_features(encoder)
+    procedural = [m for ms in figures["procedural", False] for m in ms]
+    glide = frechet_distance(walking_features(encoder, glide_control(procedural),
+                                              [motion_quality(m) for m in procedural]), real_walk)
     rows = {}
     for row, name in ROWS.items():
         rows[name] = summarise(figures[row, False], cases, encoder, reference, real_walk) + \
@@ -230,9 +264,10 @@ def table3(scenes: int = 10, samples: int = 5, seed: int = 0, progress: Callable
         "Table 3: motion completion on unseen rooms", COLUMNS, rows,
         notes=[f"{len(cases)} segments (start/end anchors + planned path) from the motion dataset's test split in "
                f"{len(rooms)} test-seed rooms, {samples} samples each; FD on {encoder.config.feature}-d encoder "
-               "features of 2 s windows against the test segments themselves; FD walk (real): walking windows "
-               "against the real retargeted walk clips; APD on pelvis position + axis-angle per joint over "
-               f"{APD_FRAMES} resampled frames; non-collision: share of vertices with SDF > "
+               "features of 2 s windows against the test segments themselves; FD walk (real): windows wholly inside "
+               "a walking stretch (the motion-quality report's) against the real retargeted walk clips, on "
+               f"which a glide (the procedural motions with their legs frozen) reads {glide:.2f}; APD on pelvis "
+               f"position + axis-angle per joint over {APD_FRAMES} resampled frames; non-collision: share of vertices with SDF > "
                f"-{COLLISION_TOLERANCE} m; contact: share of frames with a vertex within {CONTACT_TOLERANCE} m "
                "of a surface; foot skate in cm per frame of stance; end error: worst joint distance to the "
                "anchor poses at the first/last frame.",

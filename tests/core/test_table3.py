@@ -27,3 +27,21 @@ def test_table3_small(tmp_path):
     assert table.value("Ours", "APD w/o opt") > 0
     assert table.value("Ours", "End error (cm) w/ opt") < 2.0
     assert all(str(s).startswith("procedural:") for s in table.setup["scenes"])
+
+
+def test_fd_walk_reads_the_walking_stretches_and_sees_a_glide():
+    """FD walk (real) takes the windows inside the quality report's walking stretches, whatever a row's
+    labels say; the procedural walks read close to the real clips on it, the same walks with their legs
+    frozen (a glide) far from them."""
+    from core.metrics.motion_quality import motion_quality
+    from core.motion.encoder import load_encoder
+    from core.motion.evaluate import (frechet_distance, glide_control, procedural_samples, real_walk_features,
+                                      test_cases, walking_features)
+
+    encoder = load_encoder()
+    motions = [m for k, c in enumerate(test_cases(3, 1, 0)) for m in procedural_samples(c, 2, k)]
+    real = real_walk_features(encoder)
+    walks = walking_features(encoder, motions, [motion_quality(m) for m in motions])
+    glides = walking_features(encoder, glide_control(motions), [motion_quality(m) for m in motions])
+    assert len(walks) >= 10
+    assert frechet_distance(walks, real) < 0.1 * frechet_distance(glides, real)
