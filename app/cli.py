@@ -1,4 +1,4 @@
-"""The `scenemotion` command (DESIGN.md §2). Exit 0 on success, 2 on a user error, 1 on a bug."""
+"""The `scenemotion` command. Exit 0 on success, 2 on a user error, 1 on a bug."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Shared test set-up: the thread policy DESIGN.md asks for, before torch loads."""
+"""Shared test set-up: the thread policy (two torch threads, OpenMP threads that sleep when idle), before torch loads."""
 
 import os
 

@@ -1,6 +1,6 @@
 """The stage-2 picture for `scenemotion render --show paths`: K sampled paths between two points,
 seen from above over the walkable grid, each in its own colour with arrowheads along it, and any
-constraint mask (DESIGN.md §6 "Stage 2").
+constraint mask.
 
 Everything floats just above the wall cut (like the heatmap) so no furniture hides a path; blocked
 cells stay clear so the furniture under them shows.

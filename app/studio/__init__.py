@@ -1,1 +1,1 @@
-"""The imgui-bundle studio (DESIGN.md §8, STUDIO.md): viewport, pipeline, timeline and log panels."""
+"""The imgui-bundle studio: viewport, pipeline, timeline and log panels."""

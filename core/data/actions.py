@@ -1,4 +1,4 @@
-"""The five actions of the paper and what each one touches (DESIGN.md §3)."""
+"""The five actions of the paper and what each one touches."""
 
 from __future__ import annotations
 

@@ -18,7 +18,7 @@ legs and arms hang straight down, feet flat pointing forward; knees and elbows t
 The `walker/` clips (0walk_forward, turn_left0/1, turn_right0/1) are humanoid3d clips too: same 44-number
 layout, same character (pybullet_data/args/*_humanoid3d_walker_args.txt train one policy on the whole
 folder with data/characters/humanoid3d.txt), 30 fps, about 1.2 s of walking each. The four turns are
-reserved for independent evaluation (DESIGN.md section 5): they are written as `eval_turn_*.npz` with
+reserved for independent evaluation: they are written as `eval_turn_*.npz` with
 `meta["reserved_for_evaluation"] = true`, and `training_clips()` leaves them out.
 
 Retargeting to SMPL-22 (axes x left, y up, z forward, relative to the T-pose):
@@ -122,14 +122,13 @@ CLIPS: dict[str, ClipSpec] = {
     "getup_facedown": ClipSpec("humanoid3d_getup_facedown.txt", "get up from lying face down"),
     "crawl": ClipSpec("humanoid3d_crawl.txt", "crawl"),
     "walker_walk_forward": ClipSpec("walker/0walk_forward.txt", "walk"),
-    # Reserved for independent evaluation (DESIGN.md §5): never train or tune on these.
+    # Reserved for independent evaluation: never train or tune on these.
     "eval_turn_left0": ClipSpec("walker/turn_left0.txt", "walk turning left", True),
     "eval_turn_left1": ClipSpec("walker/turn_left1.txt", "walk turning left", True),
     "eval_turn_right0": ClipSpec("walker/turn_right0.txt", "walk turning right", True),
     "eval_turn_right1": ClipSpec("walker/turn_right1.txt", "walk turning right", True),
 }
-EVALUATION_NOTE = ("RESERVED FOR INDEPENDENT EVALUATION: never train on this clip or tune anything to it "
-                   "(DESIGN.md section 5).")
+EVALUATION_NOTE = "RESERVED FOR INDEPENDENT EVALUATION: never train on this clip or tune anything to it."
 
 
 # --- parsing ---------------------------------------------------------------------------------------

@@ -1,5 +1,5 @@
 """Human-like paths in procedural rooms: the Neural Mapper's training data and the held-out paths
-stage 2 is judged against (DESIGN.md §5 "Paths", §6 "Stage 2", §7 "Path diversity").
+stage 2 is judged against.
 
 A person walking from A to B does not take *the* shortest grid path: they keep some distance from
 furniture when there is room, turn smoothly, sometimes swing wide through open floor, and on

@@ -1,4 +1,4 @@
-"""The paper's Table 2 (DESIGN.md §7 "Path diversity") on unseen procedural rooms.
+"""The paper's Table 2 on unseen procedural rooms.
 
 For each held-out start/goal pair of the human-like path dataset on test rooms (TEST_SEEDS, never
 trained on), every method plans `samples` paths through the same planner (snap, A*, smoothing):

@@ -1,4 +1,4 @@
-"""Stage-2 path queries in a scene: snap the ends, apply constraints, A*, smooth (DESIGN.md §6).
+"""Stage-2 path queries in a scene: snap the ends, apply constraints, A*, smooth.
 
 `PlanningScene.build` does the per-scene work once (walkability for the human cylinder, the
 clearance field the smoothing reads, the scene's distance queries); `plan_path` / `plan_paths` then

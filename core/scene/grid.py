@@ -49,7 +49,7 @@ class FloorGrid:
 
 @dataclass(frozen=True)
 class HumanCylinder:
-    """The space a walking person needs (DESIGN.md: r ~ 0.2-0.25 m, 1.7 m tall, feet clear 0.1 m)."""
+    """The space a walking person needs (r ~ 0.2-0.25 m, 1.7 m tall, feet clear 0.1 m)."""
 
     radius: float = 0.22
     z_bottom: float = 0.1
