@@ -9,7 +9,7 @@ rotations. Arms swing against the legs, proportional to the feet's separation.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -133,7 +133,8 @@ class WalkEnds:
 
 
 SCUFF = 0.12  # share of a swing at each end spent lifting / lowering the foot without travelling
-TURN_DISTANCE = 0.8  # m of path over which the body turns from a given start/end facing to the path's
+TURN_DISTANCE = 0.8  # m of path over which the body turns from a given start/end facing to the path's...
+TURN_FIRST = np.radians(30)  # ...unless it faces this far off the path: then it turns on the spot first (last)
 
 
 def _wrap(a: np.ndarray | float) -> np.ndarray:
@@ -222,9 +223,10 @@ SHARP = np.radians(75)  # a path corner this sharp is taken by stopping and turn
 
 def turn_in_place(xy: np.ndarray, heading_from: float, heading_to: float, feet: dict,
                   style: WalkStyle = WalkStyle(), skeleton: Skeleton | None = None, fps: float = FPS,
-                  step_time: float = 0.45) -> Motion:
+                  step_time: float = 0.45, end_feet: dict | None = None) -> Motion:
     """Turn on the spot at `xy`: alternate steps re-place the feet around the pelvis, the leading foot
-    being the one on the side of the turn; `feet` are the starting ankle positions (side -> (x, y))."""
+    being the one on the side of the turn; `feet` are the starting ankle positions (side -> (x, y)),
+    `end_feet` where each foot's last step puts it (around the pelvis when None)."""
     skeleton = skeleton or anny_body().skeleton()
     turn = float(_wrap(heading_to - heading_from))
     k = max(int(np.ceil(abs(turn) / TURN_STEP)), 1)
@@ -242,6 +244,8 @@ def turn_in_place(xy: np.ndarray, heading_from: float, heading_to: float, feet: 
         h_new = heading_from + turn * min((i + 1) / k, 1.0)
         lateral = 0.5 * style.width * (1 if sd == "left" else -1)
         goal = np.array([*(xy + lateral * np.array([-np.sin(h_new), np.cos(h_new)])), ankle_h])
+        if end_feet is not None and sd not in sides[i + 1:]:  # this foot's last step
+            goal[:2] = end_feet[sd]
         u = np.clip(t - i, 0, 1)
         v = np.clip((u - SCUFF) / (1 - 2 * SCUFF), 0, 1)
         travel = v * v * (3 - 2 * v)
@@ -273,12 +277,39 @@ def _corners(path: np.ndarray, window: float = 0.3) -> list[int]:
 def walk_path(path: np.ndarray, style: WalkStyle | None = None, rng: np.random.Generator | None = None,
               fps: float = FPS, ends: WalkEnds = WalkEnds()) -> Motion:
     """Walk any polyline: smooth bends are walked through, corners sharper than SHARP are taken by
-    stopping, turning on the spot and walking on."""
+    stopping, turning on the spot and walking on, and a start or end facing more than TURN_FIRST off
+    the path is turned from (to) on the spot rather than walked off sideways."""
     from core.data.segments import feet_xy, join  # segments composes walks; import here, not at load
 
     rng = rng or np.random.default_rng(0)
     style = style or WalkStyle.sample(rng)
     path, _ = _arc(np.asarray(path, np.float64))
+    first, last = (float(np.arctan2(*(b - a)[::-1])) for a, b in (path[:2], path[-2:]))
+    before = after = None
+    if ends.start_heading is not None and abs(_wrap(ends.start_heading - first)) > TURN_FIRST:
+        feet = ends.start_feet or _stance(path[0], ends.start_heading, style)
+        before = turn_in_place(path[0], ends.start_heading, first, feet, style, fps=fps)
+        ends = replace(ends, start_heading=first, start_feet=feet_xy(before, -1))
+    if ends.end_heading is not None and abs(_wrap(ends.end_heading - last)) > TURN_FIRST:
+        after = (ends.end_heading, ends.end_feet)
+        ends = replace(ends, end_heading=last, end_feet=None)
+    walk = _walk_legs(path, style, rng, fps, ends)
+    if after is not None:
+        turn = turn_in_place(walk.trans[-1, :2], last, after[0], feet_xy(walk, -1), style, fps=fps, end_feet=after[1])
+        walk = join(walk, turn)
+    return walk if before is None else join(before, walk)
+
+
+def _stance(xy: np.ndarray, heading: float, style: WalkStyle) -> dict:
+    """Where a person standing at `xy` facing `heading` has their feet."""
+    normal = np.array([-np.sin(heading), np.cos(heading)])
+    return {"left": xy + 0.5 * style.width * normal, "right": xy - 0.5 * style.width * normal}
+
+
+def _walk_legs(path: np.ndarray, style: WalkStyle, rng: np.random.Generator, fps: float, ends: WalkEnds) -> Motion:
+    """The path walked leg by leg between its sharp corners, turning on the spot at each."""
+    from core.data.segments import feet_xy, join
+
     cuts = _corners(path)
     if not cuts:
         return walk_motion(path, style, rng, fps=fps, ends=ends)

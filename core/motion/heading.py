@@ -26,6 +26,8 @@ MAX_TURN = math.radians(240.0)  # rad/s: a brisk turn on the spot, half a turn i
 WALKING = (0.3, 0.5)  # m/s: from the first speed on the body turns towards where it goes, fully from the second
 FACING = math.radians(20.0)  # rad the heading may stray from the travel direction while walking
 SPREAD = 1 / 6  # s: sigma of how a correction is spread over the frames around it
+EASY_SPEED = 0.4  # m/s: at this pelvis speed a frame takes half the turn a standing one does...
+MIN_EASE = 0.05  # ...and walking fast this share
 
 
 def headings(rotvecs: np.ndarray) -> np.ndarray:
@@ -34,22 +36,45 @@ def headings(rotvecs: np.ndarray) -> np.ndarray:
     return np.unwrap(np.arctan2(fwd[:, 1], fwd[:, 0]))
 
 
-def _spread(excess: np.ndarray, sigma: float) -> np.ndarray:
-    """Each frame's share of `excess` spread as a Gaussian over its neighbours, the sum kept exactly."""
-    reach = gaussian_filter1d(np.ones_like(excess), sigma, mode="constant")
-    return gaussian_filter1d(excess / reach, sigma, mode="constant")
+def _spread(excess: np.ndarray, sigma: float, ease: np.ndarray) -> np.ndarray:
+    """Each frame's share of `excess` spread as a Gaussian over its neighbours in proportion to their
+    `ease`, the sum kept exactly."""
+    reach = gaussian_filter1d(ease, sigma, mode="constant")
+    return ease * gaussian_filter1d(excess / np.maximum(reach, 1e-12), sigma, mode="constant")
 
 
-def limit_turn_rate(heading: np.ndarray, fps: float, max_rate: float = MAX_TURN, passes: int = 200) -> np.ndarray:
-    """(T,) heading whose frame-to-frame turn is at most max_rate / fps, first and last kept."""
+def uprightness(rotvecs: np.ndarray) -> np.ndarray:
+    """(T,) how well the heading is defined, 1 upright to 0 lying on the back (the forward axis vertical,
+    its heading noise): the length of the forward axis's shadow on the floor, squared."""
+    level = np.linalg.norm(Rotation.from_rotvec(np.asarray(rotvecs, np.float64)).as_matrix()[:, :2, 2], axis=1)
+    return np.clip(level, 0.0, 1.0) ** 2
+
+
+def turn_ease(trans: np.ndarray, fps: float, upright: np.ndarray) -> np.ndarray:
+    """(T,) how readily the body takes a turn about the vertical at each frame: fully while it stands
+    (a person turns on the spot rather than walk off sideways), little while it walks fast, and not at
+    all where it lies."""
+    vel = np.gradient(np.asarray(trans, np.float64)[:, :2], axis=0) * fps
+    slow = 1.0 / (1.0 + (np.linalg.norm(vel, axis=1) / EASY_SPEED) ** 4)
+    return upright * (MIN_EASE + (1.0 - MIN_EASE) * slow)
+
+
+def limit_turn_rate(heading: np.ndarray, fps: float, max_rate: float = MAX_TURN, passes: int = 200,
+                    ease: np.ndarray | None = None, upright: np.ndarray | None = None) -> np.ndarray:
+    """(T,) heading whose frame-to-frame turn is at most max_rate / fps where the body is `upright`
+    (per frame, 1 by default; a lying body's heading may change as fast as it likes), first and last
+    kept; the turn taken out of a fast frame goes to the frames around it as they `ease` (per frame)."""
+    def between(x: np.ndarray | None) -> np.ndarray:
+        return np.ones(len(heading) - 1) if x is None else np.maximum((x[1:] + x[:-1]) / 2, 1e-3)
+
     d = np.diff(heading)
-    limit = max_rate / fps
+    limit, weights = max_rate / fps / between(upright), between(ease)
     for _ in range(passes):
         over = np.abs(d) - limit
         if over.max(initial=0.0) <= 1e-9:
             break
         excess = np.where(over > 0, np.sign(d) * over, 0.0)
-        d = d - excess + _spread(excess, SPREAD * fps)
+        d = d - excess + _spread(excess, SPREAD * fps, weights)
     return heading[0] + np.concatenate([[0.0], np.cumsum(d)])
 
 
@@ -75,7 +100,9 @@ def steady_heading(motion: Motion) -> Motion:
     if len(motion) < 3:
         return motion
     before = headings(motion.rotations[:, 0])
-    after = limit_turn_rate(face_travel(before, motion.trans, motion.fps), motion.fps)
+    upright = uprightness(motion.rotations[:, 0])
+    after = limit_turn_rate(face_travel(before, motion.trans, motion.fps), motion.fps,
+                            ease=turn_ease(motion.trans, motion.fps, upright), upright=upright)
     after[[0, -1]] = before[[0, -1]]
     turn = Rotation.from_rotvec(np.column_stack([np.zeros((len(motion), 2)), after - before]))
     rotations = motion.rotations.copy()

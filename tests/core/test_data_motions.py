@@ -138,3 +138,18 @@ def test_sharp_corners_are_taken_by_turning_on_the_spot():
     for corner in path[1:3]:
         near = np.linalg.norm(m.trans[1:, :2] - corner, axis=1) < 0.05
         assert near.any() and speed[near].min() < 0.05
+
+
+def test_a_body_facing_away_from_its_path_turns_on_the_spot_before_and_after():
+    """Standing with its back to the way it goes (and told to end facing back), a person turns on the
+    spot first (last) instead of walking off backwards: facing within 25 degrees of travel (p95)."""
+    from core.data.walk import WalkEnds, walk_path
+    from core.metrics.motion_quality import motion_quality
+
+    path = np.array([[0.0, 0.0], [3.0, 0.0]])
+    m = walk_path(path, WalkStyle(speed=1.2, step=0.65), np.random.default_rng(0),
+                  ends=WalkEnds(start_heading=np.radians(160.0), end_heading=np.radians(-150.0)))
+    (stretch,) = motion_quality(m).stretches
+    assert stretch.facing_p95 <= 25.0
+    r = _feet(m)
+    assert r.skate_max < 0.03 and r.lowest_joint > -0.02
