@@ -130,7 +130,7 @@ def _to_motions(root: torch.Tensor, body: torch.Tensor, frames: int, segment: Se
         trans, orient = decode_root(r)
         rot = upsample_rotations(torch.cat([(f.turn(1) @ orient)[:, None], decode_body(b)], 1), frames)
         out.append(Motion(f.trans_to_world(upsample(trans, frames).numpy()), matrix_to_axis_angle(rot).numpy(), FPS,
-                          contacts=None if contacts is None else upsample(contacts[s], frames).numpy()))
+                          contacts=None if contacts is None else upsample(contacts[s], frames).clamp(0, 1).numpy()))
     return out
 
 

@@ -274,10 +274,18 @@ def _between_tokens(frames: int, tokens: int) -> tuple[torch.Tensor, torch.Tenso
 
 
 def upsample(tokens: torch.Tensor, frames: int) -> torch.Tensor:
-    """(n, F) token features -> (frames, F), linear in time."""
+    """(n, F) token features -> (frames, F) on a cubic through every token (Catmull-Rom, one-sided at
+    the ends): the speed changes smoothly from token to token, where straight lines between them would
+    change it in a jolt at each one, ten times a second."""
     lo, w = _between_tokens(frames, len(tokens))
     w = w[:, None].to(tokens)
-    return tokens[lo] * (1 - w) + tokens[lo + 1] * w
+    if len(tokens) < 3:
+        return tokens[lo] * (1 - w) + tokens[lo + 1] * w
+    ends = torch.cat([2 * tokens[:1] - tokens[1:2], tokens, 2 * tokens[-1:] - tokens[-2:-1]])
+    tangent = (ends[2:] - ends[:-2]) / 2  # per token interval
+    w2, w3 = w * w, w * w * w
+    return ((2 * w3 - 3 * w2 + 1) * tokens[lo] + (w3 - 2 * w2 + w) * tangent[lo]
+            + (3 * w2 - 2 * w3) * tokens[lo + 1] + (w3 - w2) * tangent[lo + 1])
 
 
 def upsample_rotations(tokens: torch.Tensor, frames: int) -> torch.Tensor:

@@ -35,7 +35,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import torch
 from scipy.linalg import solveh_banded
-from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+from scipy.ndimage import gaussian_filter1d, maximum_filter1d, minimum_filter1d
 from scipy.spatial.transform import Rotation
 
 from core.body.anny_body import anny_body
@@ -50,6 +50,7 @@ from core.scene.sdf_grid import Field
 
 PUSH_EVERY = 2  # every 2nd trunk and leg vertex of the scoring mesh (~430) finds what the body is inside of
 STRAIGHT_KNEE = 0.01  # m off the hip-ankle line: a knee nearer it is straight, and bends towards the front
+BAND = 12  # diagonals of the push-out's system: 3 coordinates x frames up to 3 apart (the jerk term)
 FURNITURE_PROBE = (0.15, 0.3, 0.45)  # m above the floor: inside something here, the pelvis is over furniture
 
 
@@ -72,6 +73,7 @@ class PostOptConfig:
     push_rest: float = 1.0  # weights of the offset's size, frame-to-frame change and acceleration
     push_smooth: float = 100.0
     push_accel: float = 2000.0
+    push_jerk: float = 2e4  # what lifts a body out of the floor step by step must not jolt its pelvis
     push_damping: float = 1e-3
     push_max_step: float = 0.15  # m per frame and iteration
     repush: bool = True
@@ -89,8 +91,9 @@ class PostOptConfig:
     # A motion's deep vertices come all the way out (what that lifts off its support the settle lowers again);
     # an anchor's keep the margin, as nothing settles it after. Twice the anchors' step: an upper arm pressed
     # into a mattress next to the shoulder, its pivot, came out too slowly to get under 3 cm. A motion's frames
-    # bend from under 2 cm deep: a foot brushing a bed's side 2-2.5 cm deep was left in it.
-    limbs: ClearanceConfig = ClearanceConfig(trigger=0.018, margin=0.0, lr=0.04)
+    # bend from under 2 cm deep: a foot brushing a bed's side 2-2.5 cm deep was left in it. Ten times the
+    # anchors' smoothness: an arm bent out of furniture the body walks past swung its wrist 20 cm a frame.
+    limbs: ClearanceConfig = ClearanceConfig(trigger=0.018, margin=0.0, lr=0.04, smooth=2000.0)
 
 
 def _fade(frames: int, blend: int) -> np.ndarray:
@@ -158,9 +161,10 @@ def keep_to_path(motion: Motion, path: np.ndarray, sdf: Field | None, cfg: PostO
 
 
 def _smoothing(n: int, cfg: PostOptConfig) -> np.ndarray:
-    """(n, n) quadratic form of the offset's size, velocity and acceleration penalties."""
-    d1, d2 = np.diff(np.eye(n), axis=0), np.diff(np.eye(n), 2, axis=0)
-    return cfg.push_rest * np.eye(n) + cfg.push_smooth * d1.T @ d1 + cfg.push_accel * d2.T @ d2
+    """(n, n) quadratic form of the offset's size, velocity, acceleration and jerk penalties."""
+    d1, d2, d3 = (np.diff(np.eye(n), k, axis=0) for k in (1, 2, 3))
+    return (cfg.push_rest * np.eye(n) + cfg.push_smooth * d1.T @ d1 + cfg.push_accel * d2.T @ d2
+            + cfg.push_jerk * d3.T @ d3)
 
 
 def push_out(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
@@ -233,9 +237,9 @@ def push_out(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
                 h[idx[i::3], idx[j::3]] += jtj[1:-1, i, j]
         h[idx, idx] += cfg.push_damping
         rhs = jtr[1:-1].reshape(-1) - smooth @ d[1:-1].reshape(-1)
-        band = np.zeros((9, len(idx)))  # upper band form: the system couples frames at most 2 apart
-        for k in range(9):
-            band[8 - k, k:] = np.diagonal(h, k)
+        band = np.zeros((BAND, len(idx)))  # upper band form: the system couples frames at most 3 apart
+        for k in range(BAND):
+            band[BAND - 1 - k, k:] = np.diagonal(h, k)
         step = solveh_banded(band, rhs).reshape(n - 2, 3)
         norm = np.linalg.norm(step, axis=1, keepdims=True)
         step *= np.minimum(1.0, cfg.push_max_step / np.maximum(norm, 1e-12))
@@ -437,8 +441,13 @@ def settle(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
         want[[0, -1]] = 0.0
         if not want.any():
             break
-        drop = gaussian_filter1d(maximum_filter1d(want, 2 * cfg.ease + 1), cfg.ease / 2)
-        drop = np.minimum(np.maximum(clear - cfg.float_target, 0.0), drop)
+        # Wanted drops spread over their neighbours, held under how far each frame may go (taken over the
+        # same neighbours, so smoothing the capped drop keeps it under): a cap met frame by frame would
+        # follow the gait's clearance from step to step, and the pelvis would jerk with it.
+        reach = 2 * cfg.ease + 1
+        cap = minimum_filter1d(np.maximum(clear - cfg.float_target, 0.0), reach)
+        drop = gaussian_filter1d(np.minimum(gaussian_filter1d(maximum_filter1d(want, reach), cfg.ease / 2), cap),
+                                 cfg.ease / 2)
         drop[[0, -1]] = 0.0
         trans[:, 2] -= drop
     return replace(motion, trans=trans)

@@ -159,3 +159,20 @@ def test_the_root_is_held_by_turning_it_at_an_even_rate():
     steps = torch.rad2deg(geodesic_angle(held[0, 1:], held[0, :-1]))
     assert steps.sum() == pytest.approx(170.0, abs=0.5)
     assert steps.max() < 1.6 * 170.0 / 10  # smoothstep's peak rate over the hold's ten tokens
+
+
+def test_upsampling_passes_every_token_and_changes_speed_smoothly():
+    """Between 10 Hz tokens the pelvis follows a cubic: through every token, with no jolt in its speed at
+    each (straight lines would change the speed all at once, and the pelvis jerk with it)."""
+    t = torch.linspace(0, 4, token_count(121))
+    tokens = torch.stack([torch.sin(t), torch.cos(2 * t)], 1).double()
+    out = upsample(tokens, 121)
+    at = np.round(np.linspace(0, 120, len(tokens))).astype(int)
+    assert torch.allclose(out[at], tokens, atol=1e-6)
+    lo, w = torch.arange(120) // 3, (torch.arange(120) % 3 / 3.0)[:, None].double()
+    straight = torch.cat([tokens[lo] * (1 - w) + tokens[(lo + 1).clamp(max=len(tokens) - 1)] * w, tokens[-1:]])
+    assert _largest_speed_change(out) < 0.5 * _largest_speed_change(straight)
+
+
+def _largest_speed_change(x: torch.Tensor) -> torch.Tensor:
+    return x.diff(n=2, dim=0).abs().max()

@@ -219,3 +219,19 @@ def test_a_gliding_walk_steps_where_the_network_says_its_feet_are_down():
     assert before.planted_share < 0.5 and before.skate / 30 > 0.02
     assert after.planted_share >= 0.9 and after.skate / 30 < 0.01, after
     assert 0.4 <= after.step_length <= 0.6 and 1.7 <= after.cadence <= 2.3, after
+
+
+def test_the_clean_up_does_not_jolt_a_walking_pelvis():
+    """studio, lie -> sit -> stand -> walk -> squat, seed 0: the clean-up took the walks' pelvis jerk from
+    96 to 173 m/s^3 (the real clips: 75) by following the gait's clearance frame by frame when it lowered
+    what floats and by pushing feet out of the floor step by step. Held to 1.5x the real clips."""
+    from core.data.deepmimic import reference_clips
+    from core.metrics.motion_quality import motion_quality
+    from core.pipeline import Pipeline, Request
+    from core.scene.builtin import resolve_scene
+
+    pipeline = Pipeline(resolve_scene("studio"))
+    motion = pipeline.run(Request.of("lie,sit,stand,walk,squat", seed=0, samples=1)).motion
+    walks = motion_quality(motion, pipeline.motion_scene.support).stretches
+    real = [s.jerk for m in reference_clips().values() for s in motion_quality(m).stretches]
+    assert walks and np.median([s.jerk for s in walks]) <= 1.5 * np.median(real), [round(s.jerk) for s in walks]
