@@ -20,7 +20,7 @@ from core.metrics.table import Table
 
 ACTIONS = "lie,sit,stand,walk,squat"
 WITHOUT_LIE = {"office": "sit,stand,walk,squat,sit"}  # no bed or sofa to lie on
-COLUMNS = ["motions", "frames", "pops", "spins", "teleports", "feet > 2 cm (%)", "feet under, worst (cm)",
+COLUMNS = ["motions", "frames", "pops", "pops of swinging feet", "spins", "teleports", "feet > 2 cm (%)", "feet under, worst (cm)",
            "walks", "step (m) median", "step (m) worst", "cadence (/s) median", "cadence (/s) worst",
            "planted (%) worst", "skate (cm/frame) mean", "skate (cm/frame) worst", "facing p95 (deg) worst",
            "pelvis jerk (m/s3) median", "sit / stand (s) shortest", "sit / stand (s) longest",
@@ -54,7 +54,8 @@ def row(reports: list[MotionQuality]) -> list[float]:
         xs = [x for x in xs if np.isfinite(x)]
         return float(f(xs)) if xs else nan
 
-    return [len(reports), frames, sum(int(q.pops.sum()) for q in reports), sum(int(q.spins.sum()) for q in reports),
+    return [len(reports), frames, sum(int(q.pops.sum()) for q in reports),
+            sum(int(q.stride_pops.sum()) for q in reports), sum(int(q.spins.sum()) for q in reports),
             sum(int(q.teleports.sum()) for q in reports),
             100 * sum(int(q.sinks.sum()) for q in reports) / max(frames, 1),
             100 * max((float(q.feet_under.max(initial=0.0)) for q in reports), default=0.0), len(walks),
@@ -114,7 +115,7 @@ def quality_table(scenes: int = 5, samples: int = 10, seed: int = 0,
                  f" (step {b.step_length[0]}-{b.step_length[1]} m, cadence {b.cadence[0]}-{b.cadence[1]} /s)" if b
                  else "") + "; feet > 2 cm: share of frames with a foot vertex more than 2 cm under its support; "
              "falls: transitions whose pelvis drops faster than a person sits; cut off: transitions that do not "
-             "settle before the motion ends.",
+             "settle before the motion ends; pops of swinging feet: those of a foot swinging in a walking stretch.",
              f"{time.perf_counter() - t0:.0f} s on this machine."] + [f"not made: {s}" for s in skipped]
     return Table("Motion quality of synth on the built-in scenes", COLUMNS, rows, notes,
                  setup={"scenes": names, "seeds": seeds, "actions": ACTIONS})

@@ -67,6 +67,7 @@ UPRIGHT_SECONDS = 8.0  # s before settling in (after getting up) in which the pe
 REST_SECONDS = 0.2  # s a settled body rests before its motion ends (else it is cut off mid-way)
 STILL = 0.05  # m every joint stays within of its rest position while a body has not started to get up
 FEET = {"left": ("left_ankle", "left_foot"), "right": ("right_ankle", "right_foot")}  # ankle, then ball
+SWING_JOINTS = [INDEX[j] for side in FEET.values() for j in side]
 DOWN = {"sit": "sit-down", "squat": "squat-down", "lie": "lie-down"}
 UP = {"sit": "stand-up", "squat": "rise", "lie": "get-up"}
 
@@ -103,6 +104,7 @@ class Transition:
 class MotionQuality:
     fps: float
     joint_step: np.ndarray  # (T,) m, the largest joint displacement from the previous frame (0 at frame 0)
+    fastest: np.ndarray  # (T,) index of the joint that moved it
     root_turn: np.ndarray  # (T,) degrees the root turns from the previous frame
     pelvis_step: np.ndarray  # (T,) m
     feet_under: np.ndarray  # (T,) m the deepest foot vertex is under what supports it
@@ -120,6 +122,16 @@ class MotionQuality:
     @property
     def pops(self) -> np.ndarray:
         return self.joint_step * self.fps > self.bounds.pop_speed
+
+    @property
+    def stride_pops(self) -> np.ndarray:
+        """The pops of a swinging foot in a walking stretch whose pelvis does not jump: a brisk walk's swing
+        outruns the pop bound (the real walks at 0.93 m/s swing a foot at 3.5-3.8 m/s, four times the
+        pelvis)."""
+        walking = np.zeros(len(self), bool)
+        for s in self.stretches:
+            walking[s.start:s.stop] = True
+        return self.pops & walking & np.isin(self.fastest, SWING_JOINTS) & ~self.teleports
 
     @property
     def spins(self) -> np.ndarray:
@@ -174,7 +186,8 @@ class MotionQuality:
 
         return {
             "frames": len(self),
-            "pops": int(self.pops.sum()), "spins": int(self.spins.sum()), "teleports": int(self.teleports.sum()),
+            "pops": int(self.pops.sum()), "pops_of_swinging_feet": int(self.stride_pops.sum()),
+            "spins": int(self.spins.sum()), "teleports": int(self.teleports.sum()),
             "joint_step_max_m": pct(self.joint_step, 100), "root_turn_max_deg": pct(self.root_turn, 100),
             "pelvis_step_max_m": pct(self.pelvis_step, 100),
             "feet_under_m": {"p50": pct(self.feet_under, 50), "p99": pct(self.feet_under, 99),
@@ -215,11 +228,14 @@ def _root_turn(motion: Motion) -> np.ndarray:
     return turn
 
 
-def _steps(x: np.ndarray) -> np.ndarray:
-    out = np.zeros(len(x))
+def _steps(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(T,) the largest displacement from the previous frame over x's (T, K, 3) points (or (T, 3)), and
+    (T,) which point made it."""
+    out, which = np.zeros(len(x)), np.zeros(len(x), int)
     if len(x) > 1:
-        out[1:] = np.linalg.norm(np.diff(x, axis=0), axis=-1).reshape(len(x) - 1, -1).max(1)
-    return out
+        d = np.linalg.norm(np.diff(x, axis=0), axis=-1).reshape(len(x) - 1, -1)
+        out[1:], which[1:] = d.max(1), d.argmax(1)
+    return out, which
 
 
 def _feet(joints: np.ndarray, grounded: dict[str, float], support: Support, fps: float):
@@ -379,6 +395,6 @@ def motion_quality(motion: Motion, support: Support | None = None,
     walking = _walking(motion)
     stretches = [_stretch(motion, joints, a, b, feet_h, planted, feet_v) for a, b in true_runs(walking)
                  if (b - a) / motion.fps >= STRETCH_SECONDS]
-    return MotionQuality(motion.fps, _steps(joints), _root_turn(motion), _steps(motion.trans.astype(np.float64)),
+    return MotionQuality(motion.fps, *_steps(joints), _root_turn(motion), _steps(motion.trans.astype(np.float64))[0],
                          feet_under, body_under, planted, stretches,
                          _transitions(motion, joints, support), bounds)

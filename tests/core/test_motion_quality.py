@@ -69,6 +69,21 @@ def test_pops_spins_and_teleports_are_found_on_their_frames():
     assert q.summary()["spins"] == 2
 
 
+def test_a_brisk_walks_swinging_feet_are_told_from_other_pops():
+    """The real walk played 1.5x as fast (1.4 m/s) swings its feet past the pop bound, as people walking
+    that fast do: those pops are the swinging feet's, while a jump of the whole body is not."""
+    from dataclasses import replace
+
+    walk = reference_clips()["walk"]
+    brisk = replace(walk, trans=walk.trans[::3].copy(), rotations=walk.rotations[::3].copy(), fps=20.0,
+                    actions=None, contacts=None)  # every third frame at 20 fps: 1.5x the speed
+    q = motion_quality(brisk)
+    assert q.pops.sum() > 0 and np.array_equal(q.stride_pops, q.pops)
+    brisk.trans[40:, 1] += 0.3
+    q = motion_quality(brisk)
+    assert q.pops[40] and not q.stride_pops[40]
+
+
 def test_the_real_walks_meet_the_walking_bounds():
     clips = reference_clips()
     for name in ("walk", "walker_walk_forward"):
