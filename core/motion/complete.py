@@ -35,6 +35,7 @@ from core.motion.encoding import (MAX_FRAMES, PoseAnchor, SegmentFrame, action_i
                                   straight_trajectory, token_count, upsample, upsample_rotations)
 from core.motion.model import MotionModel
 from core.motion.postopt import match_ends
+from core.polyline import nearest_on_polyline
 from core.scene.scene import Scene
 from core.scene.sdf_grid import SDFGrid
 from core.scene.support import Support
@@ -170,10 +171,9 @@ def _pieces(model: MotionModel, start: PoseAnchor, end: PoseAnchor, path: np.nda
 
 def _from_where_it_is(piece: np.ndarray, xy: np.ndarray) -> np.ndarray:
     """The rest of a (K, 2) piece of path from the point on it nearest to `xy`, starting at `xy`."""
-    a, ab = piece[:-1], np.diff(piece, axis=0)
-    t = np.clip(np.einsum("kd,kd->k", xy - a, ab) / np.maximum(np.einsum("kd,kd->k", ab, ab), 1e-12), 0.0, 1.0)
-    k = int(np.argmin(np.linalg.norm(a + t[:, None] * ab - xy, axis=1)))
-    return np.concatenate([np.asarray(xy, float)[None], piece[k + 1:]])
+    xy = np.asarray(xy, float)
+    k = int(nearest_on_polyline(xy[None], piece)[1][0])
+    return np.concatenate([xy[None], piece[k + 1:]])
 
 
 def height_ratio(phenotype: Phenotype) -> float:

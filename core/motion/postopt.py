@@ -45,6 +45,7 @@ from core.data.legik import Leg, flat_ankle_height, leg_ik
 from core.data.motion import Motion
 from core.metrics.physical import CONTACT_TOLERANCE, FOOT_JOINTS
 from core.motion.encoding import PoseAnchor
+from core.polyline import nearest_on_polyline
 from core.runs import true_runs
 from core.scene.sdf_grid import Field
 
@@ -122,15 +123,6 @@ def match_ends(motion: Motion, start: PoseAnchor | None, end: PoseAnchor | None,
     return out
 
 
-def nearest_on_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
-    """(N, 2) the closest point of a (K, 2) polyline to each of (N, 2) points."""
-    a, ab = polyline[:-1], np.diff(polyline, axis=0)
-    t = np.einsum("nkd,kd->nk", points[:, None] - a[None], ab) / np.maximum(np.einsum("kd,kd->k", ab, ab), 1e-12)
-    q = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]  # (N, K-1, 2)
-    best = np.linalg.norm(points[:, None] - q, axis=-1).argmin(1)
-    return q[np.arange(len(points)), best]
-
-
 def _over_furniture(sdf: Field, xy: np.ndarray) -> np.ndarray:
     k = len(FURNITURE_PROBE)
     heights = np.broadcast_to(np.array(FURNITURE_PROBE)[None, :, None], (len(xy), k, 1))
@@ -146,7 +138,7 @@ def keep_to_path(motion: Motion, path: np.ndarray, sdf: Field | None, cfg: PostO
     trans = motion.trans.astype(np.float64).copy()
     polyline = np.concatenate([trans[:1, :2], np.asarray(path, float).reshape(-1, 2), trans[-1:, :2]])
     for _ in range(cfg.corridor_passes):
-        off = trans[:, :2] - nearest_on_polyline(trans[:, :2], polyline)
+        off = trans[:, :2] - nearest_on_polyline(trans[:, :2], polyline)[0]
         dist = np.linalg.norm(off, axis=1, keepdims=True)
         excess = np.maximum(dist - cfg.corridor, 0.0)
         if sdf is not None:

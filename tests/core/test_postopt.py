@@ -77,7 +77,8 @@ def test_a_floating_body_is_lowered_onto_its_support(floor, action):
 
 
 def test_a_pelvis_that_strays_from_its_path_is_pulled_back(floor):
-    from core.motion.postopt import PostOptConfig, keep_to_path, nearest_on_polyline
+    from core.motion.postopt import PostOptConfig, keep_to_path
+    from core.polyline import nearest_on_polyline
 
     m, start, end = _standing(np.zeros(FRAMES), "walk")
     m.trans[:, 1] += 0.5 * np.sin(np.linspace(0, np.pi, FRAMES)) ** 2  # swings 50 cm wide of the straight path
@@ -85,7 +86,7 @@ def test_a_pelvis_that_strays_from_its_path_is_pulled_back(floor):
     cfg = PostOptConfig()
     assert np.array_equal(keep_to_path(m, path, floor, cfg).trans, m.trans)  # far from everything: let it stray
     out = keep_to_path(m, path, None, cfg)  # (no SDF: every frame counts as near the scene)
-    stray = np.linalg.norm(out.trans[:, :2] - nearest_on_polyline(out.trans[:, :2].astype(float), path), axis=1)
+    stray = np.linalg.norm(out.trans[:, :2] - nearest_on_polyline(out.trans[:, :2].astype(float), path)[0], axis=1)
     # (the ends move a few millimetres with the smoothing; postoptimise matches them to the anchors last)
     assert stray.max() < cfg.corridor + 0.03 and np.abs(out.trans[[0, -1]] - m.trans[[0, -1]]).max() < 5e-3
     assert np.abs(np.diff(out.trans[:, 1], 2)).max() < 0.01  # pulled back smoothly
