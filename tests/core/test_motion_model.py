@@ -176,3 +176,22 @@ def test_upsampling_passes_every_token_and_changes_speed_smoothly():
 
 def _largest_speed_change(x: torch.Tensor) -> torch.Tensor:
     return x.diff(n=2, dim=0).abs().max()
+
+
+def test_a_body_drifting_as_it_gets_up_is_not_labelled_walking():
+    """Exported per-frame actions say "walk" only where the body is up on its feet and moving: a pelvis
+    that drifts while the body still lies (or sits) keeps the anchor's action."""
+    from scipy.spatial.transform import Rotation
+
+    from core.body.skeleton import standing_root
+    from core.data.motion import Motion
+    from core.motion.complete import _label
+
+    n = 60
+    upright = Rotation.from_matrix(standing_root(torch.tensor(0.0, dtype=torch.float64)).numpy())
+    lying = Rotation.from_rotvec([0.0, -np.pi / 2, 0.0]) * upright  # on its back along x
+    rot = np.zeros((n, 22, 3))
+    rot[:, 0] = np.where(np.arange(n)[:, None] < 30, lying.as_rotvec(), upright.as_rotvec())
+    trans = np.column_stack([0.5 * np.arange(n) / 30, np.zeros(n), np.where(np.arange(n) < 30, 0.6, 0.9)])
+    labels = _label(Motion(trans, rot, 30), "lie", "stand")
+    assert set(labels[:30]) == {"lie"} and set(labels[30:-1]) == {"walk"}
