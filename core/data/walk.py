@@ -87,10 +87,13 @@ class _Steps:
 
 
 def _plan_steps(length: float, step: float) -> _Steps:
-    """Both feet start side by side at σ=0; the right foot steps first; both end side by side at σ=length."""
+    """Both feet start side by side at σ=0; the right foot steps first, half a step (a person setting off
+    from standing does: a full first step left the other foot a step behind the pelvis, where the leg cannot
+    reach down to it, so it rose off the floor before the first one landed); both end side by side at
+    σ=length."""
     double, swing = 0.1 * step, 0.9 * step
     side, at, land = [0, 1], [0.0, 0.0], [-np.inf, -np.inf]
-    end = -double  # σ where the last swing ended; the first swing starts as the pelvis sets off
+    end = -double - 0.5 * step  # σ where the last swing ended, so the first one (starting as the pelvis sets off) is half
     foot = 1
     while end + step + 0.45 * step < length - 0.5 * step:  # leave room for the two closing steps
         end += step
@@ -112,6 +115,11 @@ def _plan_steps(length: float, step: float) -> _Steps:
         if len(nxt):
             gap = land[nxt[0]] - max(land[i], 0.0)
             lift[i] = land[nxt[0]] - min(swing, 0.9 * gap)
+            # Never both feet in the air: a foot leaves only once the other has landed (the closing steps
+            # are short, and a swing sized by its own gap left before the other foot was down).
+            other = land[(side != side[i]) & (land < land[nxt[0]])]
+            if len(other):
+                lift[i] = max(lift[i], min(other.max() + 0.05 * step, land[nxt[0]] - 0.05 * step))
     return _Steps(side, at, land, lift)
 
 
@@ -132,7 +140,7 @@ class WalkEnds:
     end_feet: dict | None = None
 
 
-SCUFF = 0.12  # share of a swing at each end spent lifting / lowering the foot without travelling
+SCUFF = 0.05  # share of a swing at each end spent lifting / lowering the foot without travelling
 TURN_DISTANCE = 0.8  # m of path over which the body turns from a given start/end facing to the path's...
 TURN_FIRST = np.radians(30)  # ...unless it faces this far off the path: then it turns on the spot first (last)
 
