@@ -153,3 +153,16 @@ def test_a_body_facing_away_from_its_path_turns_on_the_spot_before_and_after():
     assert stretch.facing_p95 <= 25.0
     r = _feet(m)
     assert r.skate_max < 0.03 and r.lowest_joint > -0.02
+
+
+@pytest.mark.parametrize("speed", [0.8, 1.1, 1.4])
+def test_a_walk_always_has_a_foot_on_the_floor(speed):
+    """Setting off, striding and stopping: a foot stays planted in every frame but a few (the real clips:
+    all of them); the first step was a full one and the closing steps lifted a foot before the other was
+    down, which left a planted foot in 81 % of the data's walking frames."""
+    from core.metrics.motion_quality import motion_quality
+
+    m = walk_motion(np.array([[0.0, 0.0], [4.0, 0.0]]), WalkStyle(speed=speed, step=0.52 + 0.2 * (speed - 0.8) / 0.6),
+                    np.random.default_rng(1))
+    (stretch,) = motion_quality(m).stretches
+    assert stretch.planted_share >= 0.97, stretch
