@@ -36,7 +36,7 @@ from core.scene.scene import Scene
 
 STAGES = ("anchors", "paths", "motion")
 HOLD_SECONDS = 1.0  # a single action has no path: its motion holds the anchor pose this long
-REST_SECONDS = 0.5  # a motion that ends sitting, lying or squatting rests there this long before it ends
+REST_SECONDS = 0.5  # a motion sitting, lying or squatting down rests there this long before it goes on or ends
 RESTS = ("sit", "lie", "squat")
 REVERSAL = np.radians(60.0)  # a walk anchor where the route turns further than this is a stop
 TURNED_DEPTH = 0.02  # m a walk anchor turned to face its way may be inside the scene
@@ -417,15 +417,15 @@ class Pipeline:
                       "body": request.body.as_meta()}
             return m
         parts = [alts[request.motion.chosen(i)] for i, alts in enumerate(segments)]
-        # Settled into its last anchor, a body rests a moment rather than the clip stopping as it lands.
-        rest = int(REST_SECONDS * FPS) if request.actions[-1] in RESTS else 0
-        trans = np.concatenate([parts[0].trans] + [p.trans[1:] for p in parts[1:]] + [parts[-1].trans[-1:]] * rest)
-        rot = np.concatenate([parts[0].rotations] + [p.rotations[1:] for p in parts[1:]]
-                             + [parts[-1].rotations[-1:]] * rest)
-        m = Motion(trans, rot, FPS)
+        # Settled into an anchor, a body rests a moment before it gets up again (or the clip ends) rather
+        # than rising as it lands.
+        frames = [np.arange(len(p)) if i == 0 else np.arange(1, len(p)) for i, p in enumerate(parts)]
+        frames = [np.concatenate([f, np.full(int(REST_SECONDS * FPS) if a in RESTS else 0, len(p) - 1)])
+                  for f, p, a in zip(frames, parts, request.actions[1:])]
+        m = Motion(np.concatenate([p.trans[f] for p, f in zip(parts, frames)]),
+                   np.concatenate([p.rotations[f] for p, f in zip(parts, frames)]), FPS)
         if all(p.actions is not None for p in parts):
-            m.actions = np.concatenate([parts[0].actions] + [p.actions[1:] for p in parts[1:]]
-                                       + [parts[-1].actions[-1:]] * rest)
+            m.actions = np.concatenate([p.actions[f] for p, f in zip(parts, frames)])
         m.meta = {"generator": "core.pipeline", "actions": list(request.actions), "segments": len(parts),
                   "body": request.body.as_meta()}
         return m

@@ -68,7 +68,8 @@ class PostOptConfig:
     push_weight: float = 1e3  # per penetrating vertex
     float_target: float = 0.005  # m: a floating body's lowest vertex is lowered to this height above its support
     float_tolerance: float = 0.02  # m: a body floating less than this is left alone
-    settle_to: float = 0.01  # m: what still floats at the end is lowered to this (see settle)
+    settle_to: float = 0.01  # m: what still floats at the end is lowered to this (see settle)...
+    float_limit: float = 0.025  # ...smoothly, and frame by frame where it would float more than this
     settle_passes: int = 3
     float_weight: float = 1e5  # per floating frame
     push_rest: float = 1.0  # weights of the offset's size, frame-to-frame change and acceleration
@@ -440,6 +441,10 @@ def settle(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
         cap = minimum_filter1d(np.maximum(clear - cfg.float_target, 0.0), reach)
         drop = gaussian_filter1d(np.minimum(gaussian_filter1d(maximum_filter1d(want, reach), cfg.ease / 2), cap),
                                  cfg.ease / 2)
+        # A frame that touches down between floating ones holds the smooth drop back: what would still float
+        # near the scene-fit bound then goes down on its own.
+        rest = clear - drop
+        drop += np.where(rest > cfg.float_limit, rest - cfg.settle_to, 0.0)
         drop[[0, -1]] = 0.0
         trans[:, 2] -= drop
     return replace(motion, trans=trans)
