@@ -29,7 +29,7 @@ from scipy.spatial.transform import Rotation
 from core.body.anny_body import anny_body
 from core.body.skeleton import INDEX, heading_of
 from core.data.motion import Motion
-from core.metrics.physical import FOOT_JOINTS, grounded_heights, joints_of
+from core.metrics.physical import FOOT_JOINTS, grounded_heights, joints_of, trunk_upright
 from core.runs import true_runs
 from core.scene.support import Support
 
@@ -61,7 +61,6 @@ PLANT_SPEED = 0.7  # m/s: a foot joint on the ground and slower than this is pla
 # landing in the real clips slides up to 2 cm)
 LIFT = 0.05  # m above its flat-standing height: a foot this high has been lifted clear
 UPRIGHT_MARGIN = 0.03  # m under its highest nearby that a pelvis is still upright (walking or standing)
-UPRIGHT_TILT = 35.0  # degrees from the vertical an upright trunk leans at most
 UPRIGHT_SECONDS = 8.0  # s before settling in (after getting up) in which the pelvis's highest is looked for: longer than
 # the slowest get-up (a body on its side may lie higher than it sits on the edge of the bed)
 REST_SECONDS = 0.2  # s a settled body rests before its motion ends (else it is cut off mid-way)
@@ -320,11 +319,10 @@ def _walking(motion: Motion) -> np.ndarray:
 
 
 def _upright(z: np.ndarray, joints: np.ndarray, rest: tuple[int, int], frames: slice) -> np.ndarray:
-    """(len of `frames`,) a body stands or walks: its trunk (pelvis to neck) within UPRIGHT_TILT of the
-    vertical, its pelvis above the rest's lowest and within UPRIGHT_MARGIN of its highest so among
-    `frames`. The trunk matters: a body on its side on a high bed has its pelvis as high as standing."""
-    trunk = joints[frames, INDEX["neck"]] - joints[frames, INDEX["pelvis"]]
-    tall = trunk[:, 2] > math.cos(math.radians(UPRIGHT_TILT)) * np.linalg.norm(trunk, axis=1)
+    """(len of `frames`,) a body stands or walks: its trunk upright (core.metrics.physical), its pelvis
+    above the rest's lowest and within UPRIGHT_MARGIN of its highest so among `frames`. The trunk matters:
+    a body on its side on a high bed has its pelvis as high as standing."""
+    tall = trunk_upright(joints[frames])
     zf = z[frames]
     tall &= zf > z[rest[0]:rest[1]].min() + UPRIGHT_MARGIN
     return tall & (zf >= (zf[tall].max() if tall.any() else np.inf) - UPRIGHT_MARGIN)

@@ -1,7 +1,8 @@
-"""Physical plausibility of a motion from its SMPL-22 joints: foot skating and floor penetration."""
+"""Physical plausibility of a motion from its SMPL-22 joints: foot skating, floor penetration, an upright trunk."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -11,6 +12,7 @@ from core.data.motion import Motion
 
 FOOT_JOINTS = ("left_ankle", "right_ankle", "left_foot", "right_foot")
 CONTACT_TOLERANCE = 0.02  # a foot joint this close to its flat-on-the-floor height is in stance
+UPRIGHT_TILT = 35.0  # degrees from the vertical an upright trunk (standing, walking, sitting up) leans at most
 
 
 @dataclass(frozen=True)
@@ -26,6 +28,12 @@ def joints_of(motion: Motion, skeleton: Skeleton) -> np.ndarray:
     pose = motion.pose()
     j, _ = skeleton.forward_kinematics(pose.trans.double(), pose.rotations.double())
     return j.numpy()
+
+
+def trunk_upright(joints: np.ndarray) -> np.ndarray:
+    """(T,) the trunk (pelvis to neck) of (T, 22, 3) joints within UPRIGHT_TILT degrees of the vertical."""
+    trunk = joints[:, INDEX["neck"]] - joints[:, INDEX["pelvis"]]
+    return trunk[:, 2] > math.cos(math.radians(UPRIGHT_TILT)) * np.linalg.norm(trunk, axis=1)
 
 
 def grounded_heights(skeleton: Skeleton, pelvis_height: float) -> np.ndarray:

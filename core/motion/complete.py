@@ -27,9 +27,9 @@ from core.anchors.local_scene import ScenePoints
 from core.body.anny_body import anny_body
 from core.body.model import Phenotype
 from core.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle, matrix_to_rot6d
-from core.body.skeleton import INDEX, heading_of, standing_root
+from core.body.skeleton import heading_of, standing_root
 from core.data.motion import FPS, Motion
-from core.metrics.physical import joints_of
+from core.metrics.physical import joints_of, trunk_upright
 from core.motion.heading import steady_heading
 from core.motion.encoding import (MAX_FRAMES, PoseAnchor, SegmentFrame, action_index, anchor_features, decode_body,
                                   decode_root, path_features, path_length, resample_polyline, scene_points,
@@ -42,8 +42,7 @@ from core.scene.sdf_grid import SDFGrid
 from core.scene.support import Support
 
 WALKING = 0.3  # m/s of pelvis speed above which a frame of an upright body is labelled "walk"...
-UPRIGHT_TILT = 35.0  # ...its trunk within this many degrees of the vertical...
-UPRIGHT_DROP = 0.15  # ...and its pelvis at most this far under its highest in the motion
+UPRIGHT_DROP = 0.15  # ...(its trunk upright and its pelvis at most this far under its highest in the motion)
 JOIN_BLEND = 15  # frames over which a chained piece eases onto the pose the previous one ended in
 MAX_WALK = 1.5  # m/s, past the fastest walk the motion data holds (1.4): a sample faster than this had to run...
 MAX_STRETCH = 1.5  # ...and the segment is completed again, this much longer at most
@@ -142,9 +141,7 @@ def _label(motion: Motion, start: str, end: str) -> np.ndarray:
     """Per-frame actions: `start` until the body walks (up on its feet and moving), `end` after it last
     does. A pelvis drifting as the body gets up or sits down is still that action, not walking."""
     speed = np.linalg.norm(np.gradient(motion.trans[:, :2], axis=0), axis=1) * motion.fps
-    joints = joints_of(motion, anny_body().skeleton(motion.phenotype))
-    trunk = joints[:, INDEX["neck"]] - joints[:, INDEX["pelvis"]]
-    upright = trunk[:, 2] > math.cos(math.radians(UPRIGHT_TILT)) * np.linalg.norm(trunk, axis=1)
+    upright = trunk_upright(joints_of(motion, anny_body().skeleton(motion.phenotype)))
     upright &= motion.trans[:, 2] > motion.trans[:, 2].max() - UPRIGHT_DROP
     moving = np.flatnonzero((speed > WALKING) & upright)
     actions = np.full(len(motion), start, dtype=object)

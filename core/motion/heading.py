@@ -8,7 +8,8 @@ body's pose and both end frames (the anchors) stay exactly as they are:
 1. facing travel: while the pelvis walks (WALKING), the heading is turned towards the travel
    direction wherever it is more than FACING off it, smoothly in time;
 2. turn rate: a turn faster than MAX_TURN is spread over the frames around it, keeping the total turn
-   (so the motion still ends facing how its anchor faces; a person turns on the spot instead).
+   (so the motion still ends facing how its anchor faces), and mostly onto the frames where the body
+   stands rather than walks (a person turns on the spot); a body lying on its back has no heading to limit.
 """
 
 from __future__ import annotations
