@@ -140,7 +140,7 @@ def lie_down(rng: np.random.Generator, bed: float | None = None, fps: float = FP
     edge = StaticPose("sit", first.pose([-1]).rotations[0].double().numpy(), bed)
     edge.pelvis_height = float(first.trans[-1, 2] - bed)
     lie = sample_lie(rng, bed, sides=LIE_SIDES)
-    # Lie along the bed (the y axis), back on it: turn the canonical +x-lying pose by 90 degrees.
+    # Lie along the bed (the y axis): turn the canonical +x-lying pose by 90 degrees.
     turn = rng.choice([-1.0, 1.0]) * np.pi / 2
     lie.rotations[0] = Rotation.from_rotvec([0.0, 0.0, turn]).as_matrix() @ lie.rotations[0]
     settle([lie])
