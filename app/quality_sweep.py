@@ -20,10 +20,10 @@ from core.metrics.table import Table
 
 ACTIONS = "lie,sit,stand,walk,squat"
 WITHOUT_LIE = {"office": "sit,stand,walk,squat,sit"}  # no bed or sofa to lie on
-COLUMNS = ["motions", "frames", "pops", "pops of swinging feet", "spins", "teleports", "feet > 2 cm (%)", "feet under, worst (cm)",
-           "walks", "step (m) median", "step (m) worst", "cadence (/s) median", "cadence (/s) worst",
-           "planted (%) worst", "skate (cm/frame) mean", "skate (cm/frame) worst", "facing p95 (deg) worst",
-           "pelvis jerk (m/s3) median", "sit / stand (s) shortest", "sit / stand (s) longest",
+COLUMNS = ["motions", "frames", "pops", "pops of swinging feet", "spins", "teleports", "feet > 2 cm (%)",
+           "feet under, worst (cm)", "walks", "step (m) median", "step (m) worst", "cadence (/s) median",
+           "cadence (/s) worst", "planted (%) worst", "skate (cm/frame) mean", "skate (cm/frame) worst",
+           "facing p95 (deg) worst", "pelvis jerk (m/s3) median", "sit / stand (s) shortest", "sit / stand (s) longest",
            "get-up / lie-down (s) shortest", "get-up / lie-down (s) longest", "falls", "cut off"]
 LYING = ("get-up", "lie-down")
 
@@ -115,7 +115,8 @@ def quality_table(scenes: int = 5, samples: int = 10, seed: int = 0,
                  f" (step {b.step_length[0]}-{b.step_length[1]} m, cadence {b.cadence[0]}-{b.cadence[1]} /s)" if b
                  else "") + "; feet > 2 cm: share of frames with a foot vertex more than 2 cm under its support; "
              "falls: transitions whose pelvis drops faster than a person sits; cut off: transitions that do not "
-             "settle before the motion ends; pops of swinging feet: those of a foot swinging in a walking stretch.",
+             "settle before the motion ends; pops of swinging feet: those of a foot swinging in a walking "
+             "stretch.",
              f"{time.perf_counter() - t0:.0f} s on this machine."] + [f"not made: {s}" for s in skipped]
     return Table("Motion quality of synth on the built-in scenes", COLUMNS, rows, notes,
                  setup={"scenes": names, "seeds": seeds, "actions": ACTIONS})

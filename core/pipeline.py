@@ -195,9 +195,11 @@ def walking_through(poses: list, paths: list[np.ndarray], depth: Callable[[objec
         if pose.action != "walk" or not paths:
             continue
         here = pose.trans[:2]
-        arriving = _direction(np.vstack([np.asarray(paths[i - 1], float).reshape(-1, 2), here])[::-1]) if i > 0 else None
-        leaving = _direction(np.vstack([here, np.asarray(paths[i], float).reshape(-1, 2)])) if i < len(paths) else None
-        arriving = None if arriving is None else -arriving
+        before = np.vstack([np.asarray(paths[i - 1], float).reshape(-1, 2), here])[::-1] if i > 0 else None
+        after = np.vstack([here, np.asarray(paths[i], float).reshape(-1, 2)]) if i < len(paths) else None
+        back = None if before is None else _direction(before)  # the way it came, looking back from here
+        arriving = None if back is None else -back
+        leaving = None if after is None else _direction(after)
         way = arriving if arriving is not None else leaving
         if way is None:
             continue

@@ -1,4 +1,4 @@
-"""Shared test set-up: the thread policy (two torch threads, OpenMP threads that sleep when idle), before torch loads."""
+"""Shared test set-up: the thread policy (two torch threads, idle OpenMP threads asleep), before torch loads."""
 
 import os
 

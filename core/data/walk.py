@@ -93,7 +93,7 @@ def _plan_steps(length: float, step: float) -> _Steps:
     σ=length."""
     double, swing = 0.1 * step, 0.9 * step
     side, at, land = [0, 1], [0.0, 0.0], [-np.inf, -np.inf]
-    end = -double - 0.5 * step  # σ where the last swing ended, so the first one (starting as the pelvis sets off) is half
+    end = -double - 0.5 * step  # σ where the last swing ended: the first (as the pelvis sets off) is half a step
     foot = 1
     while end + step + 0.45 * step < length - 0.5 * step:  # leave room for the two closing steps
         end += step

@@ -61,8 +61,9 @@ PLANT_SPEED = 0.7  # m/s: a foot joint on the ground and slower than this is pla
 # landing in the real clips slides up to 2 cm)
 LIFT = 0.05  # m above its flat-standing height: a foot this high has been lifted clear
 UPRIGHT_MARGIN = 0.03  # m under its highest nearby that a pelvis is still upright (walking or standing)
-UPRIGHT_SECONDS = 8.0  # s before settling in (after getting up) in which the pelvis's highest is looked for: longer than
-# the slowest get-up (a body on its side may lie higher than it sits on the edge of the bed)
+# s before settling in (after getting up) in which the pelvis's highest is looked for: longer than the slowest
+# get-up (a body on its side may lie higher than it sits on the edge of the bed)
+UPRIGHT_SECONDS = 8.0
 REST_SECONDS = 0.2  # s a settled body rests before its motion ends (else it is cut off mid-way)
 STILL = 0.05  # m every joint stays within of its rest position while a body has not started to get up
 FEET = {"left": ("left_ankle", "left_foot"), "right": ("right_ankle", "right_foot")}  # ankle, then ball

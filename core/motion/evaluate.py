@@ -137,8 +137,8 @@ def walking_features(encoder: MotionEncoder, motions: list[Motion], reports: lis
             inside[s.start:s.stop] = 1
         run = np.concatenate([[0], np.cumsum(inside)])  # walking frames before each frame
 
-        def whole(_, mid, run=run):
-            lo, hi = np.clip(mid - half, 0, len(m)), np.clip(mid + half, 0, len(m))
+        def whole(_, mid, run=run, n=len(m)):
+            lo, hi = np.clip(mid - half, 0, n), np.clip(mid + half, 0, n)
             return (run[hi] - run[lo]) == hi - lo
 
         parts.append(encode(encoder, [m], frames=whole))
@@ -163,13 +163,17 @@ def _end_error(m: Motion, case: Case, skel) -> float:
     return float(np.linalg.norm(joints_of(ends, skel) - joints_of(anchors, skel), axis=-1).max())
 
 
+def quality_reports(samples: list[list[Motion]], cases: list[Case]) -> list[MotionQuality]:
+    """The motion-quality report of every sample, on its case's scene (flattened in sample order)."""
+    return [motion_quality(m, case.scene.support) for case, ms in zip(cases, samples) for m in ms]
+
+
 def summarise(samples: list[list[Motion]], cases: list[Case], encoder: MotionEncoder, reference: np.ndarray,
-              real_walk: np.ndarray) -> list[float]:
-    """One row's figures (FIGURES order) from its samples, per case."""
+              real_walk: np.ndarray, reports: list[MotionQuality]) -> list[float]:
+    """One row's figures (FIGURES order) from its samples, per case, and their `quality_reports`."""
     skel = anny_body().skeleton()
     grounded = grounded_heights(skel, anny_body().standing_pelvis_height())
     motions = [m for ms in samples for m in ms]
-    reports = [motion_quality(m, case.scene.support) for case, ms in zip(cases, samples) for m in ms]
     feats = encode(encoder, motions)
     walk = walking_features(encoder, motions, reports)
     apds = [apd(np.stack([np.concatenate([resample_frames(m.trans, APD_FRAMES).ravel(),
@@ -251,26 +255,28 @@ def table3(scenes: int = 10, samples: int = 5, seed: int = 0, progress: Callable
             progress(f"table 3: segment {k + 1}/{len(cases)}")
     reference = encode(encoder, [c.reference for c in cases])
     real_walk = real_walk_features(encoder)
+    reports = {key: quality_reports(ms, cases) for key, ms in figures.items()}
+    # Frozen legs leave the pelvis, and so the walking stretches, as they were: the reports hold for the glide.
     procedural = [m for ms in figures["procedural", False] for m in ms]
-    glide = frechet_distance(walking_features(encoder, glide_control(procedural),
-                                              [motion_quality(m) for m in procedural]), real_walk)
+    glide = frechet_distance(walking_features(encoder, glide_control(procedural), reports["procedural", False]),
+                             real_walk)
     rows = {}
     for row, name in ROWS.items():
-        rows[name] = summarise(figures[row, False], cases, encoder, reference, real_walk) + \
-            summarise(figures[row, True], cases, encoder, reference, real_walk)
+        rows[name] = [v for opt in (False, True)
+                      for v in summarise(figures[row, opt], cases, encoder, reference, real_walk, reports[row, opt])]
     rows["Real clips (reference)"] = real_clips_row()
     rooms = sorted({c.scene.scene.source for c in cases})
     return Table(
         "Table 3: motion completion on unseen rooms", COLUMNS, rows,
         notes=[f"{len(cases)} segments (start/end anchors + planned path) from the motion dataset's test split in "
                f"{len(rooms)} test-seed rooms, {samples} samples each; FD on {encoder.config.feature}-d encoder "
-               "features of 2 s windows against the test segments themselves; FD walk (real): windows wholly inside "
-               "a walking stretch (the motion-quality report's) against the real retargeted walk clips, on "
+               "features of 2 s windows against the test segments themselves; FD walk (real): windows wholly "
+               "inside a walking stretch (the motion-quality report's) against the real retargeted walk clips, on "
                f"which a glide (the procedural motions with their legs frozen) reads {glide:.2f}; APD on pelvis "
-               f"position + axis-angle per joint over {APD_FRAMES} resampled frames; non-collision: share of vertices with SDF > "
-               f"-{COLLISION_TOLERANCE} m; contact: share of frames with a vertex within {CONTACT_TOLERANCE} m "
-               "of a surface; foot skate in cm per frame of stance; end error: worst joint distance to the "
-               "anchor poses at the first/last frame.",
+               f"position + axis-angle per joint over {APD_FRAMES} resampled frames; non-collision: share of "
+               f"vertices with SDF > -{COLLISION_TOLERANCE} m; contact: share of frames with a vertex within "
+               f"{CONTACT_TOLERANCE} m of a surface; foot skate in cm per frame of stance; end error: worst joint "
+               "distance to the anchor poses at the first/last frame.",
                f"{time.perf_counter() - t0:.0f} s on this machine."],
         setup={"scenes": rooms, "segments": len(cases), "samples": samples, "seed": seed, "per_scene": per_scene})
 
