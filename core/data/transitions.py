@@ -26,7 +26,7 @@ from core.data.static_poses import (StaticPose, sample_lie, sample_sit, sample_s
 # takes about half its blend (the pelvis moves over the floor first), lying down the sit plus the lie.
 SIT_SECONDS = (2.0, 3.2)
 SQUAT_SECONDS = (1.8, 2.8)
-LIE_SECONDS = (1.8, 2.6)  # from sitting on the bed's edge to lying
+LIE_SECONDS = (2.4, 3.2)  # from sitting on the bed's edge to lying
 REST_SECONDS = (0.3, 0.7)  # at rest in the pose before the motion ends (or, reversed, before getting up)
 LIE_SIDES = ("back", "left_side", "right_side")  # rolling onto the front would need a keyframe of its own
 
@@ -151,9 +151,11 @@ def lie_down(rng: np.random.Generator, bed: float | None = None, fps: float = FP
                         @ Rotation.from_rotvec([np.radians(-50), 0.0, 0.0]).as_matrix())
     mid.pelvis_height = (edge.pelvis_height + lie.pelvis_height) / 2
     duration = rng.uniform(*LIE_SECONDS)
-    t1, r1 = _blend(edge, np.zeros(2), mid, np.array([-0.2, 0.0]), duration / 2, fps, None, lean=0.0)
+    # The legs' swing up onto the bed is the longer half: the feet travel furthest then (in an even split
+    # they swung at 3.5-5.5 m/s, faster than anyone lies down).
+    t1, r1 = _blend(edge, np.zeros(2), mid, np.array([-0.2, 0.0]), 0.4 * duration, fps, None, lean=0.0)
     _lift_feet_first(r1, t1, first.meta["feet"])
-    t2, r2 = _rest(*_blend(mid, np.array([-0.2, 0.0]), lie, np.array([-0.45, 0.0]), duration / 2, fps, None,
+    t2, r2 = _rest(*_blend(mid, np.array([-0.2, 0.0]), lie, np.array([-0.45, 0.0]), 0.6 * duration, fps, None,
                            lean=0.0), rng, fps)
     whole = np.concatenate([first.pose().trans.double().numpy(), t1[1:], t2[1:]])
     rots = np.concatenate([first.pose().rotations.double().numpy(), r1[1:], r2[1:]])

@@ -30,17 +30,19 @@ class WalkStyle:
     step: float = 0.65  # m between consecutive footprints
     width: float = 0.18  # m between left and right prints
     lift: float = 0.09  # m swing-foot clearance
-    arm_swing: float = 0.35  # rad of shoulder swing per metre of foot separation
+    arm_swing: float = 0.16  # rad of shoulder swing per 0.3 m of foot separation (about 20 degrees each way)
     lean: float = 0.06  # rad forward trunk lean
     ramp: float = 0.8  # s to speed up / slow down
 
     @classmethod
     def sample(cls, rng: np.random.Generator) -> "WalkStyle":
-        speed = rng.uniform(0.8, 1.4)  # between furniture, not along a street
-        # Step length grows with speed (cadence 1.55-1.95 steps/s over 0.8-1.4 m/s, as people walk).
+        # Between furniture, not along a street: people walk 0.8-1.2 m/s indoors (the real walk clips 0.9).
+        # Faster, a swinging foot passes 4.5 m/s (it peaks near 3.8x the pelvis speed, in the clips too).
+        speed = rng.uniform(0.8, 1.2)
+        # Step length grows with speed (cadence 1.55-1.85 steps/s over 0.8-1.2 m/s, as people walk).
         step = 0.52 + 0.2 * (speed - 0.8) / 0.6 + rng.normal(0, 0.02)
         return cls(speed, float(step), rng.uniform(0.14, 0.22), rng.uniform(0.06, 0.12),
-                   rng.uniform(0.25, 0.5), rng.uniform(0.02, 0.1), rng.uniform(0.6, 1.0))
+                   rng.uniform(0.11, 0.21), rng.uniform(0.02, 0.1), rng.uniform(0.6, 1.0))
 
 
 def _arc(path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -95,15 +97,19 @@ def _plan_steps(length: float, step: float) -> _Steps:
     side, at, land = [0, 1], [0.0, 0.0], [-np.inf, -np.inf]
     end = -double - 0.5 * step  # σ where the last swing ended: the first (as the pelvis sets off) is half a step
     foot = 1
-    while end + step + 0.45 * step < length - 0.5 * step:  # leave room for the two closing steps
+    while end + 1.45 * step <= length:  # a print short of the end point: the two closing steps bring the feet to it
         end += step
         side.append(foot)
         at.append(end + 0.45 * step)  # a foot lands ahead of the pelvis
         land.append(end)
         foot = 1 - foot
-    # Closing steps: this foot, then the other, come beside the end point within the σ that is left.
-    share = (length - max(end, 0.0)) / 2
-    for f in (foot, 1 - foot):
+    # Closing steps: this foot, then the other, come beside the end point within the σ that is left, shared
+    # by how far each foot has to go (the rear foot's is the longer: an equal share swung it half as fast
+    # again as a stride).
+    last = {f: max(a for a, sd in zip(at, side) if sd == f) for f in (0, 1)}
+    gaps = np.array([length - last[foot], length - last[1 - foot]]) + 1e-6
+    shares = (length - max(end, 0.0)) * gaps / gaps.sum()
+    for f, share in zip((foot, 1 - foot), shares):
         end = max(end, 0.0) + share
         side.append(f)
         at.append(length)
@@ -143,6 +149,7 @@ class WalkEnds:
 SCUFF = 0.05  # share of a swing at each end spent lifting / lowering the foot without travelling
 TURN_DISTANCE = 0.8  # m of path over which the body turns from a given start/end facing to the path's...
 TURN_FIRST = np.radians(30)  # ...unless it faces this far off the path: then it turns on the spot first (last)
+END_CHORD = 0.4  # m of path whose chord is the direction a walk sets off in (arrives in)
 
 
 def _wrap(a: np.ndarray | float) -> np.ndarray:
@@ -291,8 +298,13 @@ def walk_path(path: np.ndarray, style: WalkStyle | None = None, rng: np.random.G
 
     rng = rng or np.random.default_rng(0)
     style = style or WalkStyle.sample(rng)
-    path, _ = _arc(np.asarray(path, np.float64))
-    first, last = (float(np.arctan2(*(b - a)[::-1])) for a, b in (path[:2], path[-2:]))
+    path, s = _arc(np.asarray(path, np.float64))
+    # The directions the body sets off and arrives in, over END_CHORD of path: a planned path's first or
+    # last vertex can sit a few centimetres aside (snapped onto its anchor), and that kink's own direction
+    # had the body walk its last steps sideways to face it.
+    chord = min(END_CHORD, s[-1] / 2)
+    ends_xy = _at(path, s, np.array([0.0, chord, s[-1] - chord, s[-1]]))
+    first, last = (float(np.arctan2(*(b - a)[::-1])) for a, b in (ends_xy[:2], ends_xy[2:]))
     before = after = None
     if ends.start_heading is not None and abs(_wrap(ends.start_heading - first)) > TURN_FIRST:
         feet = ends.start_feet or _stance(path[0], ends.start_heading, style)
@@ -369,7 +381,9 @@ def _foot_track(steps: _Steps, side: int, sigma: np.ndarray, print_xy: np.ndarra
         start = toe_world - _foot_rotation(np.array([print_head[a]]), np.array([max_pitch]))[0] @ leg.toe
         end = np.array([*print_xy[b], ankle_h])
         pos = start + (end - start) * travel[:, None]
-        pos[:, 2] += style.lift * np.sin(np.pi * u)
+        # A closing step that only brings a foot beside the other lifts it less (down to half).
+        lift_h = style.lift * np.clip(np.linalg.norm(end[:2] - start[:2]) / (0.5 * style.step), 0.5, 1.0)
+        pos[:, 2] += lift_h * np.sin(np.pi * u)
         ankle[sw], pitch[sw] = pos[sw], (max_pitch * (1 - e) ** 2)[sw]
         head[sw] = (print_head[a] + (print_head[b] - print_head[a]) * e)[sw]
     last = mine[-1]

@@ -155,7 +155,7 @@ def test_a_body_facing_away_from_its_path_turns_on_the_spot_before_and_after():
     assert r.skate_max < 0.03 and r.lowest_joint > -0.02
 
 
-@pytest.mark.parametrize("speed", [0.8, 1.1, 1.4])
+@pytest.mark.parametrize("speed", [0.8, 1.0, 1.2])
 def test_a_walk_always_has_a_foot_on_the_floor(speed):
     """Setting off, striding and stopping: a foot stays planted in every frame but a few (the real clips:
     all of them); the first step was a full one and the closing steps lifted a foot before the other was
@@ -166,3 +166,58 @@ def test_a_walk_always_has_a_foot_on_the_floor(speed):
                     np.random.default_rng(1))
     (stretch,) = motion_quality(m).stretches
     assert stretch.planted_share >= 0.97, stretch
+
+
+def _peak_ratios(motions) -> tuple[float, float]:
+    """Fastest swinging foot (ankle or ball) and wrist over each walking stretch's median pelvis speed,
+    the largest over all stretches."""
+    from core.metrics.motion_quality import motion_quality
+
+    feet = [INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("ankle", "foot")]
+    wrists = [INDEX["left_wrist"], INDEX["right_wrist"]]
+    foot, wrist = 0.0, 0.0
+    for m in motions:
+        speed = np.linalg.norm(np.diff(joints_of(m, SKEL), axis=0), axis=-1) * m.fps
+        pelvis = np.linalg.norm(np.diff(m.trans[:, :2], axis=0), axis=1) * m.fps
+        for s in motion_quality(m).stretches:
+            cruise = np.median(pelvis[s.start:s.stop - 1])
+            foot = max(foot, speed[s.start:s.stop - 1][:, feet].max() / cruise)
+            wrist = max(wrist, speed[s.start:s.stop - 1][:, wrists].max() / cruise)
+    return foot, wrist
+
+
+def test_walking_feet_and_arms_swing_as_fast_as_in_the_real_walks_and_no_faster():
+    """Set off, stride, stop: the swinging foot peaks at 4.0x the pelvis speed in the real walk clips
+    and the wrist at 2.3x; the closing steps, squeezed into an even share of what was left, swung a foot
+    at 5.7x, and the arms swung 60 degrees each way (a wrist at 4.4x)."""
+    from core.data.deepmimic import reference_clips
+
+    real_foot, real_wrist = _peak_ratios([m for n, m in reference_clips().items() if "walk" in n])
+    rng = np.random.default_rng(3)
+    walks = [walk_motion(np.array([[0.0, 0.0], [rng.uniform(1.5, 6.0), 0.0]]), WalkStyle.sample(rng), rng)
+             for _ in range(12)]
+    foot, wrist = _peak_ratios(walks)
+    assert foot <= 1.05 * real_foot, (foot, real_foot)
+    assert wrist <= 1.2 * real_wrist, (wrist, real_wrist)
+
+
+def test_lying_down_lifts_the_legs_onto_the_bed_without_a_whip():
+    """The legs come up onto the bed in the longer half of the lie-down: in an even split the feet swung
+    at 3.5-5.5 m/s."""
+    lie = TRANSITIONS["stand->lie"]
+    peaks = [np.linalg.norm(np.diff(joints_of(m, SKEL), axis=0), axis=-1).max() * m.fps
+             for m in (lie(np.random.default_rng(i)) for i in range(12))]
+    assert max(peaks) < 4.0, np.round(peaks, 2)
+
+
+def test_a_walk_arrives_facing_where_its_last_steps_go_not_its_last_vertex():
+    """A planned path's last vertex a few centimetres aside (snapped onto its anchor) gave the body's
+    arrival direction, and it walked its last steps 70 degrees off its travel to face it."""
+    from core.data.walk import WalkEnds, walk_path
+    from core.metrics.motion_quality import motion_quality
+
+    path = np.array([[0.0, 0.0], [0.0, 3.0], [-0.05, 3.0]])
+    m = walk_path(path, WalkStyle(speed=1.0, step=0.58), np.random.default_rng(0),
+                  ends=WalkEnds(start_heading=np.pi / 2, end_heading=np.pi))
+    (stretch,) = motion_quality(m).stretches
+    assert stretch.facing_p95 <= 25.0, stretch
