@@ -50,7 +50,7 @@ from core.runs import true_runs
 from core.scene.sdf_grid import Field
 
 PUSH_EVERY = 2  # every 2nd trunk and leg vertex of the scoring mesh (~430) finds what the body is inside of
-STRAIGHT_KNEE = 0.01  # m off the hip-ankle line: a knee nearer it is straight, and bends towards the front
+KNEE_FRONT = 0.05  # m towards the pelvis's front added to the knee's offset from the hip-ankle line (see plant_feet)
 BAND = 12  # diagonals of the push-out's system: 3 coordinates x frames up to 3 apart (the jerk term)
 FURNITURE_PROBE = (0.15, 0.3, 0.45)  # m above the floor: inside something here, the pelvis is over furniture
 
@@ -90,6 +90,10 @@ class PostOptConfig:
     max_swing: float = 1.0  # s: a foot off the ground longer than this is not stepping (it is left as it is)
     swing_lift: float = 0.15  # of the step's length, the height a swinging ankle rises to...
     max_lift: float = 0.1  # ...at most (m)
+    # Planting moves a foot no faster than it moved already or than a swinging foot goes: a pin let go of 40 cm
+    # from where the network's gliding foot had got to snapped the foot (and knee) 17 cm a frame to catch up.
+    foot_swing: float = 3.0  # x the pelvis's speed (under the swing's peak, 3.7x, which the knee overshoots)
+    foot_speed: float = 2.0  # m/s a foot may always move at (setting off, turning on the spot)
     # A motion's deep vertices come all the way out (what that lifts off its support the settle lowers again);
     # an anchor's keep the margin, as nothing settles it after. Twice the anchors' step: an upper arm pressed
     # into a mattress next to the shoulder, its pivot, came out too slowly to get under 3 cm. A motion's frames
@@ -244,25 +248,29 @@ def push_out(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
     return replace(motion, trans=motion.trans + d)
 
 
-def _pins(points: np.ndarray, low: np.ndarray, cfg: PostOptConfig, drift: float) -> tuple[np.ndarray, np.ndarray]:
-    """Per-frame pinned xy of one foot joint and how strongly it is pinned (1 in stance, easing off).
+def _restarts(points: np.ndarray, low: np.ndarray, drift: float, step: float) -> np.ndarray:
+    """`low` with a gap wherever a run of low frames has drifted `drift` from where its piece began: there
+    the foot is let go and planted afresh, a step of about `drift` taken over the gap (`step` m a frame),
+    rather than a pin that jumps (a foot the network glides along the floor is otherwise dragged back)."""
+    out = low.copy()
+    for a, b in true_runs(low):
+        first = a
+        for f in range(a + 1, b):
+            if np.linalg.norm(points[f, :2] - points[first, :2]) > drift:
+                n = max(3, int(np.ceil(drift / step)))
+                out[max(f - n // 2, a + 1):min(f + n - n // 2, b - 1)] = False
+                first = f
+    return out
 
-    A run of low frames is cut wherever the joint has drifted `drift` from where the piece began, so a
-    foot the network lets glide is re-planted every so often instead of being dragged back. A
-    piece that holds the first or last frame stays where the anchor there put the foot."""
+
+def _pins(points: np.ndarray, low: np.ndarray, cfg: PostOptConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame pinned xy of one foot joint and how strongly it is pinned (1 in stance, easing off).
+    A run that holds the first or last frame stays where the anchor there put the foot."""
     pin = points[:, :2].copy()
     weight = np.zeros(len(points))
     for a, b in true_runs(low):
-        first = a
-        for f in range(a, b + 1):
-            if f == b or np.linalg.norm(points[f, :2] - points[first, :2]) > drift:
-                held = 0 if first == 0 else len(points) - 1 if f == len(points) else None
-                pin[first:f] = points[held, :2] if held is not None else np.median(points[first:f, :2], axis=0)
-                first = f
-        if b - a > 2:  # soften the steps between pieces of one run
-            kernel = np.ones(3) / 3
-            for k in range(2):
-                pin[a + 1:b - 1, k] = np.convolve(pin[a:b, k], kernel, mode="valid")
+        held = 0 if a == 0 else len(points) - 1 if b == len(points) else None
+        pin[a:b] = points[held, :2] if held is not None else np.median(points[a:b, :2], axis=0)
         weight[a:b] = 1.0
         for k in range(1, cfg.ease + 1):  # hold the pin a little before and after, fading
             for f in (a - k, b - 1 + k):
@@ -342,6 +350,35 @@ def _stance(points: np.ndarray, floor: float, contacts: np.ndarray | None, joint
     return (points[:, 2] < floor + cfg.stance_height) & (_speed(points) < cfg.stance_speed)
 
 
+def _turned_towards(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Rotations a (N, 3, 3) turned w (N,) of the way to b."""
+    delta = Rotation.from_matrix(np.swapaxes(a, -1, -2) @ b).as_rotvec() * w[:, None]
+    return a @ Rotation.from_rotvec(delta).as_matrix()
+
+
+def _rate_limited(x: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    """x (N, D) with no step from a frame to the next longer than limit (N-1,): a forward pass, then a
+    backward one from x's last frame over its result, which leaves every step within the limit."""
+    y = x.copy()
+    for t in range(1, len(y)):
+        d = x[t] - y[t - 1]
+        y[t] = y[t - 1] + d * min(1.0, limit[t - 1] / max(float(np.linalg.norm(d)), 1e-12))
+    z = y.copy()
+    z[-1] = x[-1]
+    for t in range(len(z) - 2, -1, -1):
+        d = y[t] - z[t + 1]
+        z[t] = z[t + 1] + d * min(1.0, limit[t] / max(float(np.linalg.norm(d)), 1e-12))
+    return z
+
+
+def _foot_limit(ankle: np.ndarray, trans: np.ndarray, fps: float, cfg: PostOptConfig) -> np.ndarray:
+    """(N-1,) m per frame a planted ankle may move: what it moved, or what a swinging foot moves at the
+    pelvis's speed (over a tenth of a second), or cfg.foot_speed, whichever is most."""
+    own = np.linalg.norm(np.diff(ankle, axis=0), axis=1)
+    pelvis = gaussian_filter1d(np.linalg.norm(np.diff(trans[:, :2], axis=0), axis=1), fps / 10, mode="nearest")
+    return np.maximum(np.maximum(own, cfg.foot_swing * pelvis), cfg.foot_speed / fps)
+
+
 def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
     """Pin each foot while it is in stance and re-solve its leg."""
     skel = anny_body().skeleton(motion.phenotype)
@@ -359,11 +396,11 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         toe_low = _stance(toe, toe_floor, motion.contacts, FOOT_JOINTS.index(f"{side}_foot"), cfg)
         # A stance the network says is one lasts as long as it says; guessed stances are re-planted often.
         drift = cfg.contact_drift if motion.contacts is not None else cfg.drift
-        feet.append(_Foot(leg, ankle, toe, glob[:, leg.ankle], *_pins(ankle, ankle_low, cfg, drift),
-                          *_pins(toe, toe_low, cfg, drift)))
-    forward = glob[:, 0, :, 2].copy()
-    forward[:, 2] = 0
-    forward /= np.maximum(np.linalg.norm(forward, axis=1, keepdims=True), 1e-9)
+        step = 1.5 * cfg.foot_speed / motion.fps  # a mean speed: the swing over the gap peaks a third higher
+        feet.append(_Foot(leg, ankle, toe, glob[:, leg.ankle],
+                          *_pins(ankle, _restarts(ankle, ankle_low, drift, step), cfg),
+                          *_pins(toe, _restarts(toe, toe_low, drift, step), cfg)))
+    front = glob[:, 0, :, 2]  # the pelvis's front, whichever way the body lies
     # The end frames are the anchors: their legs stay as they are, and the change eases in from them.
     hold = np.maximum(_fade(len(trans), cfg.ease), _fade(len(trans), cfg.ease)[::-1])
     for foot, other in ((feet[0], feet[1]), (feet[1], feet[0])):
@@ -388,15 +425,19 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         toe_goal = np.concatenate([foot.t_pin, toe[:, 2:]], 1)
         g_ankle = _turn_towards(foot.g_ankle, leg.toe, toe_goal - target, foot.a_w * foot.t_w * (1 - hold))
         target += hold[:, None] * (ankle - target)
-        # The knee bends the way it did (a leg whose target stays put comes back as it was), straight legs
-        # towards the body's front.
+        target = _rate_limited(target, _foot_limit(ankle, trans, motion.fps, cfg))
+        # The knee bends the way it did (a leg whose target stays put comes back as it was), a nearly
+        # straight one towards the pelvis's front, and never by a switch between the two: a knee a centimetre
+        # off the line bent along that centimetre's direction, sideways as often as not, and jumped 15-20 cm
+        # in a frame when the next frame's went the other way.
         line = joints[:, leg.ankle] - joints[:, leg.hip]
         line /= np.maximum(np.linalg.norm(line, axis=1, keepdims=True), 1e-9)
-        knee = joints[:, leg.knee] - joints[:, leg.hip]
+        knee = joints[:, leg.knee] - joints[:, leg.hip] + KNEE_FRONT * front
         knee -= np.sum(knee * line, axis=1, keepdims=True) * line  # off the hip-ankle line
-        knee = np.where(np.linalg.norm(knee, axis=1, keepdims=True) > STRAIGHT_KNEE, knee, forward)
-        rot[:, leg.hip], rot[:, leg.knee], rot[:, leg.ankle] = leg_ik(leg, rot[:, 0], trans, target, g_ankle, knee,
-                                                                      keep=(rot[:, leg.hip], rot[:, leg.knee]))
+        solved = leg_ik(leg, rot[:, 0], trans, target, g_ankle, knee, keep=(rot[:, leg.hip], rot[:, leg.knee]))
+        # The anchors' legs exactly as they are: the knee's lean to the front gives them back only nearly.
+        for joint, r in zip((leg.hip, leg.knee, leg.ankle), solved):
+            rot[:, joint] = _turned_towards(r, rot[:, joint], hold)
     rotations = matrix_to_axis_angle(torch.from_numpy(rot)).numpy()
     return replace(motion, trans=trans, rotations=rotations)
 

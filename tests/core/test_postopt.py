@@ -236,3 +236,22 @@ def test_the_clean_up_does_not_jolt_a_walking_pelvis():
     walks = motion_quality(motion, pipeline.motion_scene.support).stretches
     real = [s.jerk for m in reference_clips().values() for s in motion_quality(m).stretches]
     assert walks and np.median([s.jerk for s in walks]) <= 1.5 * np.median(real), [round(s.jerk) for s in walks]
+
+
+def test_a_foot_planted_afresh_steps_to_its_new_pin_and_its_knee_follows():
+    """bedroom, lie -> sit -> stand -> walk -> squat, seed 1: the network glided a foot it said was down, the
+    clean-up planted it afresh each contact_drift (0.6 m) and the foot jumped 21 cm in a frame to the new pin;
+    a knee a centimetre off its hip-ankle line bent along that centimetre, and jumped. Here both feet glide
+    "down" at 1 m/s: they step to each new pin, no knee or foot joint popping (8.8 m/s before)."""
+    from core.body.skeleton import INDEX
+    from core.metrics.motion_quality import QualityBounds
+    from core.motion.postopt import plant_feet
+
+    glide, _, _ = _standing(np.zeros(FRAMES), "walk")
+    glide.trans[:, 0] = np.arange(FRAMES) * 1.0 / 30  # 1 m/s over 2 s, legs still, both feet "down"
+    glide.trans[:, 2] -= 0.05
+    glide.contacts = np.ones((FRAMES, 4))
+    joints = [INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("knee", "ankle", "foot")]
+    out = joints_of(plant_feet(glide, PostOptConfig()), anny_body().skeleton())[:, joints]
+    speed = np.linalg.norm(np.diff(out, axis=0), axis=-1) * 30
+    assert speed.max() < QualityBounds().pop_speed, f"{speed.max():.1f} m/s at {np.unravel_index(speed.argmax(), speed.shape)}"
