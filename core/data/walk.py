@@ -22,6 +22,11 @@ from core.data.legik import Leg, flat_ankle_height, leg_ik
 from core.data.motion import FPS, Motion
 
 
+# Between furniture, not along a street: people walk 0.8-1.2 m/s indoors (the real walk clips 0.9). Faster, a
+# swinging foot passes 4.5 m/s (it peaks near 3.8x the pelvis speed, in the clips too).
+WALK_SPEEDS = (0.8, 1.2)  # m/s
+
+
 @dataclass(frozen=True)
 class WalkStyle:
     """Per-sample variation of one walk."""
@@ -36,9 +41,7 @@ class WalkStyle:
 
     @classmethod
     def sample(cls, rng: np.random.Generator) -> "WalkStyle":
-        # Between furniture, not along a street: people walk 0.8-1.2 m/s indoors (the real walk clips 0.9).
-        # Faster, a swinging foot passes 4.5 m/s (it peaks near 3.8x the pelvis speed, in the clips too).
-        speed = rng.uniform(0.8, 1.2)
+        speed = rng.uniform(*WALK_SPEEDS)
         # Step length grows with speed (cadence 1.55-1.85 steps/s over 0.8-1.2 m/s, as people walk).
         step = 0.52 + 0.2 * (speed - 0.8) / 0.6 + rng.normal(0, 0.02)
         return cls(speed, float(step), rng.uniform(0.14, 0.22), rng.uniform(0.06, 0.12),

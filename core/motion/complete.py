@@ -44,8 +44,7 @@ from core.scene.support import Support
 WALKING = 0.3  # m/s of pelvis speed above which a frame of an upright body is labelled "walk"...
 UPRIGHT_DROP = 0.15  # ...(its trunk upright and its pelvis at most this far under its highest in the motion)
 JOIN_BLEND = 15  # frames over which a chained piece eases onto the pose the previous one ended in
-MAX_WALK = 1.3  # m/s, past the fastest walk the motion data holds (1.2): a sample faster than this had to run...
-MAX_STRETCH = 1.5  # ...and the segment is completed again, this much longer at most
+MAX_STRETCH = 1.5  # a sample past the model's max_walk had to run: it is completed again, this much longer at most
 
 
 @dataclass
@@ -235,7 +234,7 @@ def complete(ms: MotionScene, start: PoseAnchor, end: PoseAnchor, path: np.ndarr
     path = _with_ends(path, start, end)
     total = frames or model.frames_for(path_length(path), start.action, end.action)
     parts, pieces = _complete(ms, start, end, path, model, samples, seed, refine, total)
-    rush = max(_top_speed(np.concatenate([p.trans for p in ps])) for ps in parts) / MAX_WALK
+    rush = max(_top_speed(np.concatenate([p.trans for p in ps])) for ps in parts) / model.config.max_walk
     if frames is None and rush > 1.0:  # a sample had to run to get there in time: all of them get longer
         total = int(round(total * min(rush, MAX_STRETCH)))
         parts, pieces = _complete(ms, start, end, path, model, samples, seed, refine, total)

@@ -65,6 +65,7 @@ class MotionConfig:
     hold_tokens: float = 10.0  # tokens over which the hold of an output on its anchor fades (half a short segment at most)
     hold_rotations: bool = False  # the root orientation is held by turning it (`hold_orientation`), not by adding 6D
     stand_height: float = 0.93  # m, standing pelvis height of the planned trajectory (set by training)
+    max_walk: float = 1.5  # m/s, past the fastest walk the training data holds (set by training)
     # Segment length: frames = start_frames[start action] + end_frames[end action] + frames_per_metre * path
     # length, fitted to the training data (core.motion.training).
     start_frames: list[float] = field(default_factory=lambda: [60.0] * len(ACTIONS))

@@ -27,6 +27,7 @@ from core.body.rotations import axis_angle_to_matrix
 from core.body.skeleton import heading_of
 from core.data.actions import ACTIONS
 from core.data.motion import Motion
+from core.data.walk import WALK_SPEEDS
 from core.models.train import MODELS, TrainConfig, TrainResult, publish, train
 from core.motion.encoding import (MAX_FRAMES, PoseAnchor, SegmentFrame, action_index, anchor_features,
                                   motion_tokens, pad, path_length, path_features, path_of_motion, scene_points,
@@ -268,7 +269,7 @@ def train_motion(out_path: str | Path = DEFAULT_CHECKPOINT, quick: bool = False,
 
     cfg = replace(base, **fit_frames(arrays)) if arrays["whole"].any() else base
     cfg = replace(cfg, stand_height=anny_body().standing_pelvis_height(), trajectory_motion=True, contacts=True,
-                  hold_rotations=True)
+                  hold_rotations=True, max_walk=WALK_SPEEDS[1] + 0.1)
     data_seconds = time.perf_counter() - t0
     torch.manual_seed(seed)
     model = MotionModel(cfg)

@@ -254,4 +254,5 @@ def test_a_foot_planted_afresh_steps_to_its_new_pin_and_its_knee_follows():
     joints = [INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("knee", "ankle", "foot")]
     out = joints_of(plant_feet(glide, PostOptConfig()), anny_body().skeleton())[:, joints]
     speed = np.linalg.norm(np.diff(out, axis=0), axis=-1) * 30
-    assert speed.max() < QualityBounds().pop_speed, f"{speed.max():.1f} m/s at {np.unravel_index(speed.argmax(), speed.shape)}"
+    worst = np.unravel_index(speed.argmax(), speed.shape)
+    assert speed.max() < QualityBounds().pop_speed, f"{speed.max():.1f} m/s at frame {worst[0]}, joint {worst[1]}"
