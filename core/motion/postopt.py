@@ -78,6 +78,7 @@ class PostOptConfig:
     push_jerk: float = 2e4  # what lifts a body out of the floor step by step must not jolt its pelvis
     push_damping: float = 1e-3
     push_max_step: float = 0.15  # m per frame and iteration
+    push_speed: float = 0.5  # m/s the push-out's offset may change at
     repush: bool = True
     push_spacing: float = 0.06  # m: half-width of the SDF's central differences
     stance_height: float = CONTACT_TOLERANCE + 0.01  # m above a flat foot's height that still counts as stance
@@ -244,7 +245,9 @@ def push_out(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
         d[1:-1] += step
         if norm.max() < 1e-4:
             break
-    d = best[1]
+    # The offset moves the pelvis no faster than push_speed: followed frame by frame, it threw a body getting up
+    # off a bed (every teleport of the quality sweep was the push-out's; the networks' own motions had none).
+    d = _rate_limited(best[1], np.full(n - 1, cfg.push_speed / motion.fps))
     return replace(motion, trans=motion.trans + d)
 
 

@@ -3,6 +3,8 @@ walking) is lowered onto its support, and both ends still equal the anchors."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -256,3 +258,22 @@ def test_a_foot_planted_afresh_steps_to_its_new_pin_and_its_knee_follows():
     speed = np.linalg.norm(np.diff(out, axis=0), axis=-1) * 30
     worst = np.unravel_index(speed.argmax(), speed.shape)
     assert speed.max() < QualityBounds().pop_speed, f"{speed.max():.1f} m/s at frame {worst[0]}, joint {worst[1]}"
+
+
+def test_the_push_out_never_throws_the_pelvis(floor):
+    """bedroom, lie -> sit -> stand -> walk -> squat, seed 9: a network leg 28 cm inside the bed as it gets up had
+    the push-out's offset follow the depth frame by frame, 11 frames over 3 m/s (every teleport of the quality
+    sweep, 62, was the push-out's; the networks' own motions had none). Here a body dips 20 cm into the floor
+    for three frames: its offset changes no faster than push_speed."""
+    from core.motion.postopt import push_out
+
+    dip = np.zeros(FRAMES)
+    dip[29:32] = -0.2
+    m, _, _ = _standing(dip, "walk")
+    cfg = PostOptConfig()
+    out = push_out(m, floor, cfg)
+    step = np.linalg.norm(np.diff(out.trans - m.trans, axis=0), axis=1) * 30
+    assert step.max() <= cfg.push_speed + 1e-3, f"{step.max():.2f} m/s"
+    assert np.abs(out.trans - m.trans).max() > 0.05  # it still pushes
+    free = push_out(m, floor, replace(cfg, push_speed=1e3))  # unlimited, the offset follows the dip faster
+    assert np.linalg.norm(np.diff(free.trans - m.trans, axis=0), axis=1).max() * 30 > 2 * cfg.push_speed
