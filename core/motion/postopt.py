@@ -374,12 +374,11 @@ def _rate_limited(x: np.ndarray, limit: np.ndarray) -> np.ndarray:
     return z
 
 
-def _foot_limit(ankle: np.ndarray, trans: np.ndarray, fps: float, cfg: PostOptConfig) -> np.ndarray:
-    """(N-1,) m per frame a planted ankle may move: what it moved, or what a swinging foot moves at the
-    pelvis's speed (over a tenth of a second), or cfg.foot_speed, whichever is most."""
-    own = np.linalg.norm(np.diff(ankle, axis=0), axis=1)
+def _swing_limit(trans: np.ndarray, fps: float, cfg: PostOptConfig) -> np.ndarray:
+    """(N-1,) m per frame a swinging foot moves at the pelvis's speed (over a tenth of a second), or
+    cfg.foot_speed, whichever is more: a planted ankle may move this fast, or as fast as it moved."""
     pelvis = gaussian_filter1d(np.linalg.norm(np.diff(trans[:, :2], axis=0), axis=1), fps / 10, mode="nearest")
-    return np.maximum(np.maximum(own, cfg.foot_swing * pelvis), cfg.foot_speed / fps)
+    return np.maximum(cfg.foot_swing * pelvis, cfg.foot_speed / fps)
 
 
 def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
@@ -391,6 +390,7 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
     joints, glob = (x.numpy() for x in skel.forward_kinematics(torch.from_numpy(trans), torch.from_numpy(rot)))
     ankle_floor = flat_ankle_height(skel, anny_body().standing_pelvis_height(motion.phenotype))
     feet = []
+    step = 1.5 * cfg.foot_speed / motion.fps  # a mean speed: the swing over a restart's gap peaks a third higher
     for side in ("left", "right"):
         leg = Leg.of(skel, side)
         ankle, toe = joints[:, leg.ankle], joints[:, leg.foot]
@@ -399,13 +399,13 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         toe_low = _stance(toe, toe_floor, motion.contacts, FOOT_JOINTS.index(f"{side}_foot"), cfg)
         # A stance the network says is one lasts as long as it says; guessed stances are re-planted often.
         drift = cfg.contact_drift if motion.contacts is not None else cfg.drift
-        step = 1.5 * cfg.foot_speed / motion.fps  # a mean speed: the swing over the gap peaks a third higher
         feet.append(_Foot(leg, ankle, toe, glob[:, leg.ankle],
                           *_pins(ankle, _restarts(ankle, ankle_low, drift, step), cfg),
                           *_pins(toe, _restarts(toe, toe_low, drift, step), cfg)))
     front = glob[:, 0, :, 2]  # the pelvis's front, whichever way the body lies
     # The end frames are the anchors: their legs stay as they are, and the change eases in from them.
     hold = np.maximum(_fade(len(trans), cfg.ease), _fade(len(trans), cfg.ease)[::-1])
+    fastest = _swing_limit(trans, motion.fps, cfg)
     for foot, other in ((feet[0], feet[1]), (feet[1], feet[0])):
         leg, ankle, toe = foot.leg, foot.ankle, foot.toe
         toe_floor = ankle_floor + (skel.offsets.double().numpy()[leg.foot][1])
@@ -428,7 +428,7 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         toe_goal = np.concatenate([foot.t_pin, toe[:, 2:]], 1)
         g_ankle = _turn_towards(foot.g_ankle, leg.toe, toe_goal - target, foot.a_w * foot.t_w * (1 - hold))
         target += hold[:, None] * (ankle - target)
-        target = _rate_limited(target, _foot_limit(ankle, trans, motion.fps, cfg))
+        target = _rate_limited(target, np.maximum(np.linalg.norm(np.diff(ankle, axis=0), axis=1), fastest))
         # The knee bends the way it did (a leg whose target stays put comes back as it was), a nearly
         # straight one towards the pelvis's front, and never by a switch between the two: a knee a centimetre
         # off the line bent along that centimetre's direction, sideways as often as not, and jumped 15-20 cm
