@@ -32,6 +32,10 @@ SDF = Callable[[torch.Tensor], torch.Tensor]
 LIMBS = ("neck", "head") + tuple(f"{side}_{j}" for side in ("left", "right")
                                  for j in ("hip", "knee", "ankle", "foot", "collar", "shoulder", "elbow", "wrist"))
 FEET = ("left_ankle", "right_ankle", "left_foot", "right_foot")
+# The joints whose added speed the bend pays for: the arms and the head. A leg whipped off a bed by the
+# network must be bent out as fast as it went in, or its foot stays 9 cm under the floor.
+UPPER = [INDEX[j] for j in ("neck", "head")] + [INDEX[f"{side}_{j}"] for side in ("left", "right")
+                                                for j in ("collar", "shoulder", "elbow", "wrist")]
 
 
 @dataclass(frozen=True)
@@ -46,6 +50,11 @@ class ClearanceConfig:
     depth: float = 1e4  # per m^2 of a vertex's depth beyond what it may have
     rest: float = 1.0  # per rad^2 of a joint's residual
     smooth: float = 200.0  # per rad^2 of the residual's second difference between frames
+    # A bend may make an arm's joint or the head move this much faster (m/s) freely, and pays `speed` per m^2
+    # per frame beyond: an arm in a wall walked past for a few frames would otherwise swing out and back in at
+    # pop speed.
+    free_speed: float = 1.5
+    speed: float = 0.0
     pin: float = 1e3  # per m^2 a standing foot joint moves
     pin_reach: float = 0.06  # m: a foot joint this close to the scene stands on it
     spacing: float = 0.06  # m: half-width of the SDF's central differences (a voxel and a half)
@@ -79,12 +88,12 @@ def _vertices(trans: torch.Tensor, rot: torch.Tensor, phenotype: Phenotype) -> t
 
 def clear_limbs(trans: np.ndarray, rotations: np.ndarray, phenotype: Phenotype, sdf: SDF,
                 standing: np.ndarray, fixed: np.ndarray | None = None,
-                cfg: ClearanceConfig = ClearanceConfig()) -> np.ndarray:
+                cfg: ClearanceConfig = ClearanceConfig(), fps: float = 30.0) -> np.ndarray:
     """(F, 22, 3, 3) rotations with the limbs bent out of the scene.
 
     trans (F, 3) and rotations (F, 22, 3, 3) pose the body (the root is never changed); `standing`
     (F,) marks frames whose body stands on the floor (see back_towards_body); `fixed` (F,) frames keep
-    their pose exactly."""
+    their pose exactly; `fps` is the frame rate the bend's added speed is judged at."""
     fixed = np.zeros(len(trans), bool) if fixed is None else fixed
     t = torch.from_numpy(np.asarray(trans, np.float32))
     base = torch.from_numpy(np.asarray(rotations, np.float32))
@@ -97,12 +106,12 @@ def clear_limbs(trans: np.ndarray, rotations: np.ndarray, phenotype: Phenotype, 
     for run in range(1, count + 1):
         frames = np.flatnonzero(runs == run)
         out[frames] = _bend(t[frames], base[frames], frames, len(trans), phenotype, sdf,
-                            torch.from_numpy(standing[frames])[:, None], cfg).numpy()
+                            torch.from_numpy(standing[frames])[:, None], cfg, cfg.free_speed / fps).numpy()
     return out
 
 
 def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: int, phenotype: Phenotype,
-          sdf: SDF, on_floor: torch.Tensor, cfg: ClearanceConfig) -> torch.Tensor:
+          sdf: SDF, on_floor: torch.Tensor, cfg: ClearanceConfig, free_step: float) -> torch.Tensor:
     """(W, 22, 3, 3) the W `frames` (of `total`) posed by trans, base with their LIMBS bent out."""
     limbs, feet = torch.tensor([INDEX[j] for j in LIMBS]), [INDEX[j] for j in FEET]
     with torch.no_grad():
@@ -140,8 +149,10 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
         # Frames outside the window have no residual: the bend eases in from and out to them.
         full = torch.zeros(total, len(LIMBS), 3).index_put((torch.from_numpy(frames),), residual)
         accel = full[2:] - 2 * full[1:-1] + full[:-2]
+        added = torch.relu((joints - joints0)[:, UPPER].diff(dim=0).norm(dim=-1) - free_step)
         loss = (cfg.depth * inside.square().sum() + cfg.rest * residual.square().sum()
-                + cfg.smooth * accel.square().sum() + cfg.pin * (pinned * (joints[:, feet] - feet0).square()).sum())
+                + cfg.smooth * accel.square().sum() + cfg.speed * added.square().sum()
+                + cfg.pin * (pinned * (joints[:, feet] - feet0).square()).sum())
         opt.zero_grad()
         loss.backward()
         opt.step()

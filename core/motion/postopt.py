@@ -99,8 +99,10 @@ class PostOptConfig:
     # an anchor's keep the margin, as nothing settles it after. Twice the anchors' step: an upper arm pressed
     # into a mattress next to the shoulder, its pivot, came out too slowly to get under 3 cm. A motion's frames
     # bend from under 2 cm deep: a foot brushing a bed's side 2-2.5 cm deep was left in it. Ten times the
-    # anchors' smoothness: an arm bent out of furniture the body walks past swung its wrist 20 cm a frame.
-    limbs: ClearanceConfig = ClearanceConfig(trigger=0.018, margin=0.0, lr=0.04, smooth=2000.0)
+    # anchors' smoothness: an arm bent out of furniture the body walks past swung its wrist 20 cm a frame, and
+    # still 15-24 cm past a sofa's end in a few frames, until what the bend adds to a joint's speed paid beyond
+    # the free 1.5 m/s.
+    limbs: ClearanceConfig = ClearanceConfig(trigger=0.018, margin=0.0, lr=0.04, smooth=2000.0, speed=1e6)
 
 
 def _fade(frames: int, blend: int) -> np.ndarray:
@@ -491,7 +493,20 @@ def settle(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
         drop += np.where(rest > cfg.float_limit, rest - cfg.settle_to, 0.0)
         drop[[0, -1]] = 0.0
         trans[:, 2] -= drop
-    return replace(motion, trans=trans)
+    # Frame by frame, the drops above lowered a body 10 cm in one frame (a teleport, and a fall where it got
+    # up): the pelvis comes down no faster than the push-out moves it, and never further than it was dropped.
+    lowered = _lipschitz_below(motion.trans[:, 2] - trans[:, 2], cfg.push_speed / motion.fps)
+    return replace(motion, trans=np.column_stack([motion.trans[:, :2], motion.trans[:, 2] - lowered]))
+
+
+def _lipschitz_below(x: np.ndarray, step: float) -> np.ndarray:
+    """The largest (N,) sequence no greater than x anywhere whose frame-to-frame change is at most step."""
+    y = x.copy()
+    for t in range(1, len(y)):
+        y[t] = min(y[t], y[t - 1] + step)
+    for t in range(len(y) - 2, -1, -1):
+        y[t] = min(y[t], y[t + 1] + step)
+    return y
 
 
 def bend_out(motion: Motion, sdf: Field, fix_first: bool, fix_last: bool, cfg: PostOptConfig) -> Motion:
@@ -500,7 +515,7 @@ def bend_out(motion: Motion, sdf: Field, fix_first: bool, fix_last: bool, cfg: P
     fixed[0], fixed[-1] = fix_first, fix_last
     rot = axis_angle_to_matrix(torch.from_numpy(motion.rotations).float()).numpy()
     standing = ~_over_furniture(sdf, motion.trans[:, :2].astype(np.float64))
-    bent = clear_limbs(motion.trans, rot, motion.phenotype, sdf, standing, fixed, cfg.limbs)
+    bent = clear_limbs(motion.trans, rot, motion.phenotype, sdf, standing, fixed, cfg.limbs, motion.fps)
     rotations = motion.rotations.copy()
     changed = np.flatnonzero(np.abs(bent - rot).reshape(len(motion), -1).max(1) > 0)
     rotations[changed] = matrix_to_axis_angle(torch.from_numpy(bent[changed]).double()).numpy()

@@ -135,8 +135,24 @@ def test_an_arm_in_a_wall_is_bent_out_and_the_body_stays_where_it_walks(wall, fl
     legs = [1, 2, 4, 5, 7, 8, 10, 11]
     assert np.abs(j_out[:, legs] - j_free[:, legs]).max() < 0.01  # the legs walk as they did
     touched = np.flatnonzero(before.clearance < -0.025)
-    untouched = np.setdiff1d(np.arange(FRAMES), np.arange(touched.min() - 10, touched.max() + 11))
+    reach = PostOptConfig().limbs.spread + 2  # the bend eases in and out over `spread` frames either side
+    untouched = np.setdiff1d(np.arange(FRAMES), np.arange(touched.min() - reach, touched.max() + reach + 1))
     assert len(untouched) and np.array_equal(out.rotations[untouched], free.rotations[untouched])
+
+
+def test_an_arm_bent_out_of_a_wall_walked_past_briskly_does_not_whip(wall, floor):
+    """At 1.2 m/s the outstretched arm is in the wall for a few frames only: bending it out and back in that
+    time swung the wrist at pop speed. The bend may add little to how fast any joint moves."""
+    m, start, end = _standing(np.zeros(FRAMES), "walk")
+    trans = m.trans.copy()
+    trans[:, 0] = np.linspace(-0.9, 1.5, FRAMES)  # 2.4 m in 2 s
+    m, start, end = replace(m, trans=trans), replace(start, trans=trans[0]), replace(end, trans=trans[-1])
+    assert scene_fit(m, wall, step=1).max_sink > 0.05
+    out, free = postoptimise(m, wall, start, end), postoptimise(m, floor, start, end)
+    assert scene_fit(out, wall, step=1).max_sink < 0.03
+    skel = anny_body().skeleton()
+    added = np.linalg.norm(np.diff(joints_of(out, skel) - joints_of(free, skel), axis=0), axis=-1)
+    assert added.max() * 30 < 2.0, f"the bend moves a joint {added.max() * 30:.1f} m/s faster than the walk does"
 
 
 def _boxes(*boxes: tuple[tuple[float, float, float], tuple[float, float, float]]) -> SDFGrid:
@@ -189,6 +205,22 @@ def test_settling_lowers_what_still_floats_without_putting_anything_in(floor):
     assert after.max_float < 0.02 and after.max_sink < 0.005
     assert np.array_equal(out.trans[[0, -1]], m.trans[[0, -1]]) and np.array_equal(out.rotations, m.rotations)
     assert np.abs(np.diff(out.trans[:, 2], 2)).max() < 0.01  # lowered smoothly
+
+
+def test_settling_a_body_that_floats_for_a_few_frames_does_not_drop_it_in_one(floor):
+    """A body lifted 12 cm off the floor for ten frames: what settling lowers it by changed by 10 cm from one
+    frame to the next (a teleport where the motion had none). It changes at the push-out's speed at most,
+    and puts nothing into the floor."""
+    from core.motion.postopt import settle
+
+    lift = np.zeros(FRAMES)
+    lift[25:35] = 0.12
+    m, _, _ = _standing(lift, "stand")
+    cfg = PostOptConfig()
+    out = settle(m, floor, cfg)
+    assert np.abs(np.diff(m.trans[:, 2] - out.trans[:, 2])).max() <= cfg.push_speed / m.fps + 1e-6
+    assert (m.trans[29:31, 2] - out.trans[29:31, 2]).min() > 0.06  # it does come down
+    assert scene_fit(out, floor, step=1).max_sink < 0.01
 
 
 def test_the_seed_whose_toes_went_under_the_floor_slab_keeps_them_above_it():
