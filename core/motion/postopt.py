@@ -100,8 +100,7 @@ class PostOptConfig:
     # into a mattress next to the shoulder, its pivot, came out too slowly to get under 3 cm. A motion's frames
     # bend from under 2 cm deep: a foot brushing a bed's side 2-2.5 cm deep was left in it. Ten times the
     # anchors' smoothness: an arm bent out of furniture the body walks past swung its wrist 20 cm a frame, and
-    # still 15-24 cm past a sofa's end in a few frames, until what the bend adds to a joint's speed paid beyond
-    # the free 1.5 m/s.
+    # still 15-24 cm a frame past a sofa's end, until what the bend adds to an arm's speed cost beyond 1.5 m/s.
     limbs: ClearanceConfig = ClearanceConfig(trigger=0.018, margin=0.0, lr=0.04, smooth=2000.0, speed=1e6)
 
 
