@@ -71,6 +71,7 @@ class PostOptConfig:
     settle_to: float = 0.01  # m: what still floats at the end is lowered to this (see settle)...
     float_limit: float = 0.025  # ...smoothly, and frame by frame where it would float more than this
     settle_passes: int = 3
+    settle_speed: float = 1.0  # m/s the settle's drop may change at (a teleport is 3, a fall 2)
     float_weight: float = 1e5  # per floating frame
     push_rest: float = 1.0  # weights of the offset's size, frame-to-frame change and acceleration
     push_smooth: float = 100.0
@@ -493,8 +494,9 @@ def settle(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
         drop[[0, -1]] = 0.0
         trans[:, 2] -= drop
     # Frame by frame, the drops above lowered a body 10 cm in one frame (a teleport, and a fall where it got
-    # up): the pelvis comes down no faster than the push-out moves it, and never further than it was dropped.
-    lowered = _lipschitz_below(motion.trans[:, 2] - trans[:, 2], cfg.push_speed / motion.fps)
+    # up): the drop changes no faster than settle_speed, and is never more than wanted. At the push-out's
+    # 0.5 m/s a frame floating 3 cm between touching ones could not come down.
+    lowered = _lipschitz_below(motion.trans[:, 2] - trans[:, 2], cfg.settle_speed / motion.fps)
     return replace(motion, trans=np.column_stack([motion.trans[:, :2], motion.trans[:, 2] - lowered]))
 
 

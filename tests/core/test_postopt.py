@@ -209,8 +209,8 @@ def test_settling_lowers_what_still_floats_without_putting_anything_in(floor):
 
 def test_settling_a_body_that_floats_for_a_few_frames_does_not_drop_it_in_one(floor):
     """A body lifted 12 cm off the floor for ten frames: what settling lowers it by changed by 10 cm from one
-    frame to the next (a teleport where the motion had none). It changes at the push-out's speed at most,
-    and puts nothing into the floor."""
+    frame to the next (a teleport where the motion had none). It changes at settle_speed at most, and
+    puts nothing into the floor."""
     from core.motion.postopt import settle
 
     lift = np.zeros(FRAMES)
@@ -218,7 +218,7 @@ def test_settling_a_body_that_floats_for_a_few_frames_does_not_drop_it_in_one(fl
     m, _, _ = _standing(lift, "stand")
     cfg = PostOptConfig()
     out = settle(m, floor, cfg)
-    assert np.abs(np.diff(m.trans[:, 2] - out.trans[:, 2])).max() <= cfg.push_speed / m.fps + 1e-6
+    assert np.abs(np.diff(m.trans[:, 2] - out.trans[:, 2])).max() <= cfg.settle_speed / m.fps + 1e-6
     assert (m.trans[29:31, 2] - out.trans[29:31, 2]).min() > 0.06  # it does come down
     assert scene_fit(out, floor, step=1).max_sink < 0.01
 
