@@ -34,8 +34,7 @@ LIMBS = ("neck", "head") + tuple(f"{side}_{j}" for side in ("left", "right")
 FEET = ("left_ankle", "right_ankle", "left_foot", "right_foot")
 # The joints whose added speed the bend pays for: the arms and the head. A leg whipped off a bed by the
 # network must be bent out as fast as it went in, or its foot stays 9 cm under the floor.
-UPPER = [INDEX[j] for j in ("neck", "head")] + [INDEX[f"{side}_{j}"] for side in ("left", "right")
-                                                for j in ("collar", "shoulder", "elbow", "wrist")]
+UPPER = [INDEX[j] for j in LIMBS if not j.endswith(("hip", "knee", "ankle", "foot"))]
 
 
 @dataclass(frozen=True)
@@ -116,7 +115,7 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
     limbs, feet = torch.tensor([INDEX[j] for j in LIMBS]), [INDEX[j] for j in FEET]
     with torch.no_grad():
         v0, joints0 = _vertices(trans, base, phenotype)
-        feet0 = joints0[:, feet]
+        feet0, upper0 = joints0[:, feet], joints0[:, UPPER]
         pinned = (sdf(feet0) < cfg.pin_reach).float()[..., None]
         # A vertex no deeper than the trigger pulls once deeper than it was (a resting contact stays as it
         # rests, one that was outside may not go in at all, so a limb bent out of one thing cannot swing into
@@ -149,7 +148,7 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
         # Frames outside the window have no residual: the bend eases in from and out to them.
         full = torch.zeros(total, len(LIMBS), 3).index_put((torch.from_numpy(frames),), residual)
         accel = full[2:] - 2 * full[1:-1] + full[:-2]
-        added = torch.relu((joints - joints0)[:, UPPER].diff(dim=0).norm(dim=-1) - free_step)
+        added = torch.relu((joints[:, UPPER] - upper0).diff(dim=0).norm(dim=-1) - free_step)
         loss = (cfg.depth * inside.square().sum() + cfg.rest * residual.square().sum()
                 + cfg.smooth * accel.square().sum() + cfg.speed * added.square().sum()
                 + cfg.pin * (pinned * (joints[:, feet] - feet0).square()).sum())
