@@ -8,6 +8,7 @@ with C the fixed axis change from SMPL's Y-up body frame to the Z-up world.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import torch
@@ -42,12 +43,32 @@ class Skeleton:
         [1:] local to the parent. Returns joints (..., 22, 3) and global rotations (..., 22, 3, 3).
         """
         offsets = self.offsets.to(rotations)
-        glob, pos = [rotations[..., 0, :, :]], [trans]
-        for j in range(1, NUM_JOINTS):
-            p = self.parents[j]
-            glob.append(glob[p] @ rotations[..., j, :, :])
-            pos.append(pos[p] + (glob[p] @ offsets[j].unsqueeze(-1)).squeeze(-1))
-        return torch.stack(pos, dim=-2), torch.stack(glob, dim=-3)
+        # A level of the tree at a time (seven products, not 21): the clean-up differentiates through this
+        # hundreds of times per motion, and autograd's cost is per operation.
+        glob, pos = [rotations[..., :1, :, :]], [trans[..., None, :]]
+        for joints, parents in _levels(self.parents):
+            g = glob[-1][..., parents, :, :]
+            pos.append(pos[-1][..., parents, :] + (g @ offsets[joints].unsqueeze(-1)).squeeze(-1))
+            glob.append(g @ rotations[..., joints, :, :])
+        order = _level_order(self.parents)
+        return torch.cat(pos, dim=-2)[..., order, :], torch.cat(glob, dim=-3)[..., order, :, :]
+
+
+@functools.cache
+def _levels(parents: tuple[int, ...]) -> tuple[tuple[list[int], list[int]], ...]:
+    """The tree below the root by depth: each level's joints, and their parents' places in the level above."""
+    depth = [0] * len(parents)
+    for j in range(1, len(parents)):
+        depth[j] = depth[parents[j]] + 1  # a parent precedes its children
+    levels = [[j for j in range(len(parents)) if depth[j] == d] for d in range(max(depth) + 1)]
+    return tuple((level, [above.index(parents[j]) for j in level]) for above, level in zip(levels, levels[1:]))
+
+
+@functools.cache
+def _level_order(parents: tuple[int, ...]) -> list[int]:
+    """Where each joint lands when the levels are laid end to end, so indexing by it restores joint order."""
+    laid = [0] + [j for level, _ in _levels(parents) for j in level]
+    return [laid.index(j) for j in range(len(parents))]
 
 
 def standing_root(heading: torch.Tensor) -> torch.Tensor:
