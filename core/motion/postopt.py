@@ -34,6 +34,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
+from scipy import sparse
 from scipy.linalg import solveh_banded
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d, minimum_filter1d
 from scipy.spatial.transform import Rotation
@@ -160,11 +161,25 @@ def keep_to_path(motion: Motion, path: np.ndarray, sdf: Field | None, cfg: PostO
     return replace(motion, trans=trans)
 
 
-def _smoothing(n: int, cfg: PostOptConfig) -> np.ndarray:
-    """(n, n) quadratic form of the offset's size, velocity, acceleration and jerk penalties."""
-    d1, d2, d3 = (np.diff(np.eye(n), k, axis=0) for k in (1, 2, 3))
-    return (cfg.push_rest * np.eye(n) + cfg.push_smooth * d1.T @ d1 + cfg.push_accel * d2.T @ d2
-            + cfg.push_jerk * d3.T @ d3)
+def _smoothing(n: int, cfg: PostOptConfig) -> sparse.csr_matrix:
+    """(3(n-2), 3(n-2)) quadratic form of the offset's size, velocity, acceleration and jerk penalties, the
+    end frames fixed, per coordinate (x, y, z of a frame side by side). Sparse: a motion has hundreds of
+    frames, and the form couples them three apart at most."""
+    def diff(k: int) -> sparse.dia_matrix:  # (n - k, n): k-th differences
+        stencil = np.diff(np.eye(k + 1), k, axis=0)[0]
+        return sparse.diags(stencil, np.arange(k + 1), shape=(n - k, n))
+
+    q = cfg.push_rest * sparse.eye(n) + sum(w * diff(k).T @ diff(k) for k, w in
+                                            ((1, cfg.push_smooth), (2, cfg.push_accel), (3, cfg.push_jerk)))
+    return sparse.kron(q.tocsr()[1:-1, 1:-1], sparse.eye(3)).tocsr()
+
+
+def _upper_band(h: sparse.spmatrix) -> np.ndarray:
+    """(BAND, N) the upper diagonals of a symmetric banded matrix in solveh_banded's layout."""
+    band = np.zeros((BAND, h.shape[0]))
+    for k in range(BAND):
+        band[BAND - 1 - k, k:] = h.diagonal(k)
+    return band
 
 
 def push_out(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
@@ -189,7 +204,9 @@ def push_out(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
         return motion
     on_furniture = _over_furniture(sdf, motion.trans[:, :2].astype(np.float64))
     over = torch.from_numpy(on_furniture)
-    smooth = np.kron(_smoothing(n, cfg)[1:-1, 1:-1], np.eye(3))  # the end frames stay where they are
+    smooth = _smoothing(n, cfg)
+    base = _upper_band(smooth)
+    base[-1] += cfg.push_damping
     d = np.zeros((n, 3))
     rows = np.arange(n)
     best = (np.inf, d)
@@ -230,16 +247,10 @@ def push_out(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
         np.add.at(jtr, f_in, cfg.push_weight * g_in * depth[f_in, v_in][:, None])
         jtj += cfg.float_weight * g_low[:, :, None] * g_low[:, None, :]
         jtr -= cfg.float_weight * g_low * (s[rows, low] - ceiling)[:, None]
-        h = smooth.copy()
-        idx = np.arange(3 * (n - 2))
-        for i in range(3):
-            for j in range(3):
-                h[idx[i::3], idx[j::3]] += jtj[1:-1, i, j]
-        h[idx, idx] += cfg.push_damping
+        band = base.copy()
+        for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (0, 2)):  # jtj's blocks on the diagonal
+            band[BAND - 1 - (j - i), j::3] += jtj[1:-1, i, j]
         rhs = jtr[1:-1].reshape(-1) - smooth @ d[1:-1].reshape(-1)
-        band = np.zeros((BAND, len(idx)))  # upper band form: the system couples frames at most 3 apart
-        for k in range(BAND):
-            band[BAND - 1 - k, k:] = np.diagonal(h, k)
         step = solveh_banded(band, rhs).reshape(n - 2, 3)
         norm = np.linalg.norm(step, axis=1, keepdims=True)
         step *= np.minimum(1.0, cfg.push_max_step / np.maximum(norm, 1e-12))
