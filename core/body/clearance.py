@@ -137,9 +137,11 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
             depth = -float(s.min())
             if max(depth, cfg.margin) < deepest:
                 deepest, best = max(depth, cfg.margin), residual.detach().clone()
+            if deepest <= cfg.margin:
+                break  # no later bend can be kept: only a strictly less deep one replaces the best
             if depth < mark - 1e-3:
                 mark, since = depth, step
-            if step >= cfg.steps and (depth < cfg.trigger or step - since > cfg.patience):
+            if step - since > cfg.patience and (depth < cfg.trigger or step >= cfg.steps):
                 break
             f, i = torch.nonzero(s < -allowed, as_tuple=True)  # only these pull (a hinge loss)
             g = back_towards_body(sdf_gradient(sdf, v[f, i], cfg.spacing), trans[f, :2] - v[f, i, :2], on_floor[f, 0])
