@@ -42,9 +42,9 @@ class ClearanceConfig:
     trigger: float = 0.025  # m: a frame with a vertex this deep inside the scene is bent out
     margin: float = 0.012  # m: a vertex deeper than `trigger` is pulled out until no deeper than this (see _bend)
     spread: int = 8  # frames either side of a triggering frame that bend with it
-    steps: int = 40  # Adam steps, at least
-    max_steps: int = 160  # ... and more while a frame is still deeper than `trigger` and it comes out
-    patience: int = 10  # steps the deepest vertex may come out less than a millimetre before giving up
+    steps: int = 40  # Adam steps at least while a frame is still deeper than `trigger`...
+    max_steps: int = 160  # ... and more while it comes out
+    patience: int = 10  # steps the deepest vertex may come out less than a millimetre before stopping
     lr: float = 0.02  # rad per step
     depth: float = 1e4  # per m^2 of a vertex's depth beyond what it may have
     rest: float = 1.0  # per rad^2 of a joint's residual
