@@ -23,7 +23,8 @@ WITHOUT_LIE = {"office": "sit,stand,walk,squat,sit"}  # no bed or sofa to lie on
 COLUMNS = ["motions", "frames", "pops", "pops of swinging feet", "spins", "teleports", "feet > 2 cm (%)",
            "feet under, worst (cm)", "walks", "step (m) median", "step (m) worst", "cadence (/s) median",
            "cadence (/s) worst", "planted (%) worst", "skate (cm/frame) mean", "skate (cm/frame) worst",
-           "facing p95 (deg) worst", "pelvis jerk (m/s3) median", "sit / stand (s) shortest", "sit / stand (s) longest",
+           "facing p95 (deg) worst", "pelvis jerk (m/s3) median",
+           "walking pelvis height (% of standing) lowest", "sit / stand (s) shortest", "sit / stand (s) longest",
            "get-up / lie-down (s) shortest", "get-up / lie-down (s) longest", "falls", "cut off"]
 LYING = ("get-up", "lie-down")
 
@@ -64,6 +65,7 @@ def row(reports: list[MotionQuality]) -> list[float]:
             100 * ext([s.planted_share for s in walks], min),
             100 * ext([s.skate for s in walks], np.mean) / fps, 100 * ext([s.skate for s in walks], max) / fps,
             ext([s.facing_p95 for s in walks], max), med(s.jerk for s in walks),
+            100 * ext([s.height for s in walks], min),
             ext([t.seconds for t in sits if t.settled], min), ext([t.seconds for t in sits if t.settled], max),
             ext([t.seconds for t in lies if t.settled], min), ext([t.seconds for t in lies if t.settled], max),
             sum(t.fall_speed > b.fall_speed for t in sits + lies) if b else 0,

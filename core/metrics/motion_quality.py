@@ -60,7 +60,7 @@ CONTACT = 0.03  # m: a foot joint this close to its flat-standing height over th
 PLANT_SPEED = 0.7  # m/s: a foot joint on the ground and slower than this is planted (2.3 cm/frame at 30 fps: a heel
 # landing in the real clips slides up to 2 cm)
 LIFT = 0.05  # m above its flat-standing height: a foot this high has been lifted clear
-UPRIGHT_MARGIN = 0.03  # m under its highest nearby that a pelvis is still upright (walking or standing)
+UPRIGHT_MARGIN = 0.03  # m under its walking height (or highest) nearby that a pelvis is still upright
 # s before settling in (after getting up) in which the pelvis's highest is looked for: longer than the slowest
 # get-up (a body on its side may lie higher than it sits on the edge of the bed)
 UPRIGHT_SECONDS = 8.0
@@ -88,6 +88,7 @@ class WalkStretch:
     lifts_per_second: float  # times a foot rises LIFT clear of the ground, per second
     jerk: float  # m/s^3, mean magnitude of the pelvis's third derivative
     facing_p95: float  # degrees between facing and travel, 95th percentile (frames faster than FACING_SPEED)
+    height: float  # the pelvis's median height over the floor, as a share of its standing height
 
 
 @dataclass(frozen=True)
@@ -279,7 +280,7 @@ def _footfalls(planted: np.ndarray, joints: np.ndarray) -> list[tuple[int, int, 
 
 
 def _stretch(motion: Motion, joints: np.ndarray, a: int, b: int, feet_h: np.ndarray, planted: np.ndarray,
-             feet_v: np.ndarray) -> WalkStretch:
+             feet_v: np.ndarray, pelvis_z: np.ndarray, stand: float) -> WalkStretch:
     fps = motion.fps
     pelvis = motion.trans[a:b].astype(np.float64)
     vel = np.gradient(pelvis[:, :2], axis=0) * fps
@@ -305,7 +306,8 @@ def _stretch(motion: Motion, joints: np.ndarray, a: int, b: int, feet_h: np.ndar
     return WalkStretch(a, b, (b - a) / fps, float(speed.mean()), float(np.median(lengths)) if lengths else math.nan,
                        float(cadence), float(planted[a:b].any(1).mean()),
                        float(slide.mean()) if len(slide) else 0.0, lifts / ((b - a) / fps), float(jerk.mean()),
-                       float(np.percentile(off[judged], 95)) if judged.any() else 0.0)
+                       float(np.percentile(off[judged], 95)) if judged.any() else 0.0,
+                       float(np.median(pelvis_z[a:b])) / stand)
 
 
 def _root_matrices(rotvecs: np.ndarray) -> np.ndarray:
@@ -319,14 +321,26 @@ def _walking(motion: Motion) -> np.ndarray:
     return gaussian_filter1d(speed, motion.fps / 10, mode="nearest") > WALK_SPEED
 
 
-def _upright(z: np.ndarray, joints: np.ndarray, rest: tuple[int, int], frames: slice) -> np.ndarray:
+def _walks(motion: Motion) -> list[tuple[int, int]]:
+    """The walking stretches' frames: walking for STRETCH_SECONDS or longer (a shorter run is a body
+    moving over as it sits or gets up, or a shuffle)."""
+    return [(a, b) for a, b in true_runs(_walking(motion)) if (b - a) / motion.fps >= STRETCH_SECONDS]
+
+
+def _upright(z: np.ndarray, joints: np.ndarray, walking: np.ndarray, rest: tuple[int, int],
+             frames: slice) -> np.ndarray:
     """(len of `frames`,) a body stands or walks: its trunk upright (core.metrics.physical), its pelvis
-    above the rest's lowest and within UPRIGHT_MARGIN of its highest so among `frames`. The trunk matters:
-    a body on its side on a high bed has its pelvis as high as standing."""
+    above the rest's lowest and within UPRIGHT_MARGIN of the height it walks at (the median over the
+    `walking` stretches' frames among `frames`; its highest there when it does not walk). The trunk
+    matters: a body on its side on a high bed has its pelvis as high as standing. The walk's height, not
+    the highest: a body that stands tall at an anchor and walks 7 cm lower would otherwise be sitting
+    down from the moment it set off."""
     tall = trunk_upright(joints[frames])
     zf = z[frames]
     tall &= zf > z[rest[0]:rest[1]].min() + UPRIGHT_MARGIN
-    return tall & (zf >= (zf[tall].max() if tall.any() else np.inf) - UPRIGHT_MARGIN)
+    walks = tall & walking[frames]
+    level = np.median(zf[walks]) if walks.any() else zf[tall].max() if tall.any() else np.inf
+    return tall & (zf >= level - UPRIGHT_MARGIN)
 
 
 def _transitions(motion: Motion, joints: np.ndarray, support: Support) -> list[Transition]:
@@ -347,6 +361,9 @@ def _transitions(motion: Motion, joints: np.ndarray, support: Support) -> list[T
     drop = np.zeros(len(z))
     drop[1:] = -np.diff(z) * fps
     window = int(UPRIGHT_SECONDS * fps)
+    walking = np.zeros(len(motion), bool)
+    for a, b in _walks(motion):
+        walking[a:b] = True
     labels = np.asarray(motion.actions).astype(str)
     last, out = len(z) - 1, []
     for a, b in _label_runs(np.where(np.isin(labels, list(DOWN)), "rest", labels)):
@@ -357,7 +374,7 @@ def _transitions(motion: Motion, joints: np.ndarray, support: Support) -> list[T
         still = np.linalg.norm(joints - joints[anchor], axis=-1).max(1) <= STILL
         if a > 0:
             lo = max(0, anchor - window)
-            upright = np.flatnonzero(_upright(z, joints, (a, b), slice(lo, anchor + 1)))
+            upright = np.flatnonzero(_upright(z, joints, walking, (a, b), slice(lo, anchor + 1)))
             t0 = lo + (int(upright[-1]) if len(upright) else 0)
             away = np.flatnonzero(~still[t0:anchor + 1])
             t1 = t0 + (int(away[-1]) + 1 if len(away) else 0)
@@ -368,7 +385,7 @@ def _transitions(motion: Motion, joints: np.ndarray, support: Support) -> list[T
         if b < len(z):
             moved = ~still[anchor:b]
             t0 = anchor + (int(np.argmax(moved)) - 1 if moved.any() else b - 1 - anchor)
-            up = np.flatnonzero(_upright(z, joints, (a, b), slice(t0, t0 + window + 1)))
+            up = np.flatnonzero(_upright(z, joints, walking, (a, b), slice(t0, t0 + window + 1)))
             t1 = t0 + int(up[0]) if len(up) else last
             out.append(Transition(UP[action], t0, t1, (t1 - t0) / fps, float(drop[t0:t1 + 1].max(initial=0.0)),
                                   bool(len(up))))
@@ -391,9 +408,9 @@ def motion_quality(motion: Motion, support: Support | None = None,
     grounded = dict(zip(FOOT_JOINTS, grounded_heights(skeleton, stand)))
     feet_h, planted, feet_v = _feet(joints, grounded, support, motion.fps)
     feet_under, body_under = _under(motion, support)
-    walking = _walking(motion)
-    stretches = [_stretch(motion, joints, a, b, feet_h, planted, feet_v) for a, b in true_runs(walking)
-                 if (b - a) / motion.fps >= STRETCH_SECONDS]
+    pelvis_z = motion.trans[:, 2] - np.nan_to_num(support.floor_at(motion.trans[:, :2]), nan=0.0)
+    stretches = [_stretch(motion, joints, a, b, feet_h, planted, feet_v, pelvis_z, stand)
+                 for a, b in _walks(motion)]
     return MotionQuality(motion.fps, *_steps(joints), _root_turn(motion), _steps(motion.trans.astype(np.float64))[0],
                          feet_under, body_under, planted, stretches,
                          _transitions(motion, joints, support), bounds)

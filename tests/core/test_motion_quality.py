@@ -114,6 +114,25 @@ def test_a_get_up_is_timed_from_the_first_movement_to_standing():
     assert 1.5 < t.seconds < 3.5 and t.fall_speed < q.bounds.fall_speed
 
 
+def test_a_sit_down_after_a_walk_lower_than_standing_is_timed_from_the_walk():
+    """A body that stands tall at an anchor, walks 7 cm lower for 3 s and then sits down in 1 s sits down
+    in 1 s: timed from the highest it stood, it would have been sitting down since it set off."""
+    m = _standing(180)
+    stand = m.trans[0, 2]
+    walk = np.arange(30, 120)
+    m.trans[walk, 0] = (walk - 30) / FPS  # 1 m/s
+    m.trans[120:, 0] = m.trans[119, 0]
+    m.trans[30:120, 2] = stand - 0.07 * np.minimum(1.0, (walk - 29) / 10)
+    m.trans[120:150, 2] = np.linspace(stand - 0.07, stand - 0.45, 30)
+    m.trans[150:, 2] = stand - 0.45
+    m.actions = np.array(["stand"] * 30 + ["walk"] * 90 + ["sit"] * 60)
+    q = motion_quality(m)
+    (t,) = q.transitions
+    assert t.kind == "sit-down" and t.settled
+    assert 0.8 <= t.seconds <= 1.3, t
+    assert q.stretches[0].height == pytest.approx((stand - 0.07) / stand, abs=0.01)
+
+
 @pytest.mark.parametrize("make", ["sit_down", "stand_up", "squat_down", "rise", "lie_down", "get_up"])
 def test_the_data_generator_moves_at_human_speed(make):
     """What the network learns from sits, squats and stands in 0.6-2.5 s and lies down or gets up from a
