@@ -264,17 +264,24 @@ def push_out(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
     return replace(motion, trans=motion.trans + d)
 
 
-def _restarts(points: np.ndarray, low: np.ndarray, drift: float, step: float) -> np.ndarray:
-    """`low` with a gap wherever a run of low frames has drifted `drift` from where its piece began: there
-    the foot is let go and planted afresh, a step of about `drift` taken over the gap (`step` m a frame),
-    rather than a pin that jumps (a foot the network glides along the floor is otherwise dragged back)."""
-    out = low.copy()
+def _let_go(points: np.ndarray, low: np.ndarray, drift: float, step: float, busy: np.ndarray) -> np.ndarray:
+    """(N,) the frames a foot is let go of to be planted afresh: wherever a run of its `low` frames has
+    drifted `drift` from where its piece began (`points`, (N, 3), its ankle), a gap of about `drift` at
+    `step` m a frame, rather than a pin that jumps (a foot the network glides along the floor is otherwise
+    dragged back). Never while the other foot is let go (`busy`, (N,)): it waits until that one is down,
+    or a body gliding on both feet would be let go of both at once and fly."""
+    out = np.zeros(len(low), bool)
+    n = max(3, int(np.ceil(drift / step)))
     for a, b in true_runs(low):
         first = a
         for f in range(a + 1, b):
-            if np.linalg.norm(points[f, :2] - points[first, :2]) > drift:
-                n = max(3, int(np.ceil(drift / step)))
-                out[max(f - n // 2, a + 1):min(f + n - n // 2, b - 1)] = False
+            lo, hi = max(f - n // 2, a + 1), min(f + n - n // 2, b - 1)
+            gone = np.linalg.norm(points[f, :2] - points[first, :2])
+            if gone > drift and not busy[lo:hi].any():
+                # A foot that waited has further to go: its gap lasts longer, up to the other's next let-go.
+                end = min(lo + max(n, int(np.ceil(gone / step))), b - 1)
+                end = lo + int(np.argmax(busy[lo:end])) if busy[lo:end].any() else end
+                out[lo:end] = True
                 first = f
     return out
 
@@ -404,6 +411,7 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
     ankle_floor = flat_ankle_height(skel, anny_body().standing_pelvis_height(motion.phenotype))
     feet = []
     step = 1.5 * cfg.foot_speed / motion.fps  # a mean speed: the swing over a restart's gap peaks a third higher
+    busy = np.zeros(len(trans), bool)
     for side in ("left", "right"):
         leg = Leg.of(skel, side)
         ankle, toe = joints[:, leg.ankle], joints[:, leg.foot]
@@ -412,9 +420,12 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         toe_low = _stance(toe, toe_floor, motion.contacts, FOOT_JOINTS.index(f"{side}_foot"), cfg)
         # A stance the network says is one lasts as long as it says; guessed stances are re-planted often.
         drift = cfg.contact_drift if motion.contacts is not None else cfg.drift
-        feet.append(_Foot(leg, ankle, toe, glob[:, leg.ankle],
-                          *_pins(ankle, _restarts(ankle, ankle_low, drift, step), cfg),
-                          *_pins(toe, _restarts(toe, toe_low, drift, step), cfg)))
+        # Heel and toe let go together: one held while the other restarts kept the foot pinned, never stepping,
+        # while the body glided on (bedroom seed 1: both feet dragged 3-15 cm up for 35 frames).
+        gap = _let_go(ankle, ankle_low | toe_low, drift, step, busy)
+        busy |= gap
+        feet.append(_Foot(leg, ankle, toe, glob[:, leg.ankle], *_pins(ankle, ankle_low & ~gap, cfg),
+                          *_pins(toe, toe_low & ~gap, cfg)))
     front = glob[:, 0, :, 2]  # the pelvis's front, whichever way the body lies
     # The end frames are the anchors: their legs stay as they are, and the change eases in from them.
     hold = np.maximum(_fade(len(trans), cfg.ease), _fade(len(trans), cfg.ease)[::-1])

@@ -292,6 +292,22 @@ def test_a_foot_planted_afresh_steps_to_its_new_pin_and_its_knee_follows():
     assert speed.max() < QualityBounds().pop_speed, f"{speed.max():.1f} m/s at frame {worst[0]}, joint {worst[1]}"
 
 
+def test_a_body_gliding_on_both_feet_is_never_let_go_of_both():
+    """bedroom, lie -> sit -> stand -> walk -> squat, seed 1: the network glided off at up to 1.8 m/s saying
+    both feet were down; heel and toe were planted afresh each on its own, so one always held the foot, which
+    never stepped, and both feet dragged 3-15 cm up for 35 frames. Here a 1.2 m/s glide on both feet: a foot
+    lets go as a whole and never while the other one is let go (a planted foot in 55 % of frames before)."""
+    from core.metrics.motion_quality import motion_quality
+    from core.motion.postopt import plant_feet
+
+    glide, _, _ = _standing(np.zeros(FRAMES), "walk")
+    glide.trans[:, 0] = np.arange(FRAMES) * 1.2 / 30
+    glide.trans[:, 2] -= 0.05
+    glide.contacts = np.ones((FRAMES, 4))
+    (walk,) = motion_quality(plant_feet(glide, PostOptConfig())).stretches
+    assert walk.planted_share >= 0.65 and walk.step_length > 0.1, walk
+
+
 def test_the_push_out_never_throws_the_pelvis(floor):
     """bedroom, lie -> sit -> stand -> walk -> squat, seed 9: a network leg 28 cm inside the bed as it gets up had
     the push-out's offset follow the depth frame by frame, 11 frames over 3 m/s (every teleport of the quality
