@@ -55,7 +55,7 @@ class ClearanceConfig:
     free_speed: float = 1.5
     speed: float = 0.0
     pin: float = 1e3  # per m^2 a standing foot joint moves
-    pin_reach: float = 0.06  # m: a foot joint this close to the scene stands on it
+    pin_reach: float = 0.06  # m: a foot joint this close to the scene, and no deeper in it than `trigger`, stands on it
     spacing: float = 0.06  # m: half-width of the SDF's central differences (a voxel and a half)
 
 
@@ -116,7 +116,9 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
     with torch.no_grad():
         v0, joints0 = _vertices(trans, base, phenotype)
         feet0, upper0 = joints0[:, feet], joints0[:, UPPER]
-        pinned = (sdf(feet0) < cfg.pin_reach).float()[..., None]
+        # A foot deep inside something stands on nothing: held there, feet swung through a mattress stayed in it.
+        clear = sdf(feet0)
+        pinned = ((clear < cfg.pin_reach) & (clear > -cfg.trigger)).float()[..., None]
         # A vertex no deeper than the trigger pulls once deeper than it was (a resting contact stays as it
         # rests, one that was outside may not go in at all, so a limb bent out of one thing cannot swing into
         # another unopposed: a shin out of a bed's side, its foot 7 cm into the frame); a deeper one pulls

@@ -308,6 +308,31 @@ def test_a_body_gliding_on_both_feet_is_never_let_go_of_both():
     assert walk.planted_share >= 0.65 and walk.step_length > 0.1, walk
 
 
+def test_feet_the_network_swings_through_a_bed_are_bent_out_of_it():
+    """bedroom, lie -> sit -> stand -> walk -> squat, seed 9: getting up, the network swings both legs down
+    through the mattress, the ankles 25-28 cm inside it for ten frames. The bend-out held every foot joint
+    within reach of the scene where it was, as if it stood there, so feet deep inside could not come out
+    (23 cm left); a foot deeper than the trigger stands on nothing and is free to move."""
+    from core.body.anny_body import anny_body
+    from core.pipeline import Pipeline, Request
+    from core.scene.builtin import resolve_scene
+
+    pipeline = Pipeline(resolve_scene("bedroom"))
+    runs = [pipeline.run(Request.of("lie,sit,stand,walk,squat", seed=9, samples=1, optimise_anchors=True,
+                                    optimise_motion=clean)) for clean in (False, True)]
+    support = pipeline.motion_scene.support
+    feet = anny_body().foot_vertices()
+
+    def deepest(m: Motion) -> float:
+        with torch.no_grad():
+            v = anny_body().forward(m.pose(), m.phenotype, topology="scoring").vertices[:, feet]
+        return float(support.depth(v.numpy()).max())
+
+    raw, out = (r.segments[0][0] for r in runs)
+    assert deepest(raw) > 0.2, "the network's get-up no longer puts its feet in the bed: rebuild this test"
+    assert deepest(out) <= 0.03, f"a foot {deepest(out) * 100:.1f} cm under its support"
+
+
 def test_the_push_out_never_throws_the_pelvis(floor):
     """bedroom, lie -> sit -> stand -> walk -> squat, seed 9: a network leg 28 cm inside the bed as it gets up had
     the push-out's offset follow the depth frame by frame, 11 frames over 3 m/s (every teleport of the quality
