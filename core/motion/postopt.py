@@ -22,9 +22,11 @@ and a hand or knee may graze furniture. In order:
    over a few frames, so both ends equal the anchors exactly (the last match over fewer frames than
    the first: the legs the IK re-solved must not be bent back towards the anchor's far into the
    motion, where that lifted both feet off the floor).
-4. bend-out: a limb still inside the scene (an arm flung into a wall, a shin through a bed's side) is
+4. calmed arms: an arm the network flings faster than a person moves one (core.motion.calm_arms) is
+   eased towards its average over the neighbouring frames, there only;
+5. bend-out: a limb still inside the scene (an arm flung into a wall, a shin through a bed's side) is
    bent out of it, joint by joint (core.body.clearance); the ends stay the anchors.
-5. settle: a frame that still floats (the push-out's smoothness trades it against its neighbours) is
+6. settle: a frame that still floats (the push-out's smoothness trades it against its neighbours) is
    lowered, never further than its nearest vertex is from the scene.
 """
 
@@ -45,6 +47,7 @@ from core.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from core.data.legik import Leg, flat_ankle_height, leg_ik
 from core.data.motion import Motion
 from core.metrics.physical import CONTACT_TOLERANCE, FOOT_JOINTS
+from core.motion.calm_arms import calm_arms
 from core.motion.encoding import PoseAnchor
 from core.polyline import nearest_on_polyline
 from core.runs import true_runs
@@ -104,6 +107,10 @@ class PostOptConfig:
     # anchors' smoothness: an arm bent out of furniture the body walks past swung its wrist 20 cm a frame, and
     # still 15-24 cm a frame past a sofa's end, until what the bend adds to an arm's speed cost beyond 1.5 m/s.
     limbs: ClearanceConfig = ClearanceConfig(trigger=0.018, margin=0.0, lr=0.04, smooth=2000.0, speed=1e6)
+    # The network flings a hand at up to 7 m/s now and then; an arm faster than this (m/s at the elbow or wrist)
+    # is eased towards its average over arm_smooth frames (core.motion.calm_arms).
+    arm_speed: float = 4.0
+    arm_smooth: float = 3.0
 
 
 def _fade(frames: int, blend: int) -> np.ndarray:
@@ -472,7 +479,7 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
 def postoptimise(motion: Motion, sdf: Field | None, start: PoseAnchor | None, end: PoseAnchor | None,
                  cfg: PostOptConfig = PostOptConfig(), path: np.ndarray | None = None) -> Motion:
     """The clean-up in order: the path corridor (when the planned path is given), push-out (when an
-    SDF is given), foot planting, exact ends, bend-out and settle (with an SDF)."""
+    SDF is given), foot planting, exact ends, calmed arms, bend-out and settle (with an SDF)."""
     out = match_ends(motion, start, end, cfg.blend)
     if path is not None:
         out = keep_to_path(out, path, sdf, cfg)
@@ -481,7 +488,7 @@ def postoptimise(motion: Motion, sdf: Field | None, start: PoseAnchor | None, en
     out = plant_feet(out, cfg)
     if sdf is not None and cfg.repush:
         out = push_out(out, sdf, cfg)
-    out = match_ends(out, start, end, cfg.final_blend)
+    out = calm_arms(match_ends(out, start, end, cfg.final_blend), cfg.arm_speed, cfg.arm_smooth)
     if sdf is None:
         return out
     return settle(bend_out(out, sdf, start is not None, end is not None, cfg), sdf, cfg)
