@@ -56,7 +56,8 @@ def calm_arms(motion: Motion, limit: float = 4.0, sigma: float = 3.0, passes: in
             if not fast.any():
                 continue
             calmed = True
-            weight = np.clip(2 * gaussian_filter1d(binary_dilation(fast, iterations=EASE).astype(float), EASE / 2), 0, 1)
+            near = binary_dilation(fast, iterations=EASE).astype(float)
+            weight = np.clip(2 * gaussian_filter1d(near, EASE / 2), 0, 1)
             weight[[0, -1]] = 0.0
             eased = weight > 0
             w = weight[eased, None, None]

@@ -100,6 +100,7 @@ class PostOptConfig:
     # from where the network's gliding foot had got to snapped the foot (and knee) 17 cm a frame to catch up.
     foot_swing: float = 3.0  # x the pelvis's speed (under the swing's peak, 3.7x, which the knee overshoots)
     foot_speed: float = 2.0  # m/s a foot may always move at (setting off, turning on the spot)
+    reach: float = 0.97  # of the leg's length: the farthest from its hip a planted ankle is held
     # A motion's deep vertices come all the way out (what that lifts off its support the settle lowers again);
     # an anchor's keep the margin, as nothing settles it after. Twice the anchors' step: an upper arm pressed
     # into a mattress next to the shoulder, its pivot, came out too slowly to get under 3 cm. A motion's frames
@@ -386,6 +387,14 @@ def _turned_towards(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
     return a @ Rotation.from_rotvec(delta).as_matrix()
 
 
+def _within_reach(target: np.ndarray, hip: np.ndarray, reach: float) -> np.ndarray:
+    """(N, 3) ankle targets no farther than `reach` from the (N, 3) hips: a pin the body has walked away from
+    slides after it rather than straighten the leg, whose knee then snapped back (6 m/s) as it let go."""
+    off = target - hip
+    dist = np.linalg.norm(off, axis=1, keepdims=True)
+    return hip + off * np.minimum(1.0, reach / np.maximum(dist, 1e-9))
+
+
 def _rate_limited(x: np.ndarray, limit: np.ndarray) -> np.ndarray:
     """x (N, D) with no step from a frame to the next longer than limit (N-1,): a forward pass, then a
     backward one from x's last frame over its result, which leaves every step within the limit."""
@@ -458,6 +467,8 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         # A flat foot (both down) turns so its toe points at the toe's pin, keeping both joints still.
         toe_goal = np.concatenate([foot.t_pin, toe[:, 2:]], 1)
         g_ankle = _turn_towards(foot.g_ankle, leg.toe, toe_goal - target, foot.a_w * foot.t_w * (1 - hold))
+        length = np.linalg.norm(leg.thigh) + np.linalg.norm(leg.shin)
+        target = _within_reach(target, joints[:, leg.hip], cfg.reach * length)
         target += hold[:, None] * (ankle - target)
         target = _rate_limited(target, np.maximum(np.linalg.norm(np.diff(ankle, axis=0), axis=1), fastest))
         # The knee bends the way it did (a leg whose target stays put comes back as it was), a nearly

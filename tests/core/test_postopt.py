@@ -333,6 +333,32 @@ def test_feet_the_network_swings_through_a_bed_are_bent_out_of_it():
     assert deepest(out) <= 0.03, f"a foot {deepest(out) * 100:.1f} cm under its support"
 
 
+def test_a_foot_the_body_walks_away_from_is_never_held_with_a_straight_leg():
+    """apartment, lie -> sit -> stand -> walk -> squat, seed 2, frames 179-184: the network said a foot was down
+    while the body walked on; held there, the leg straightened (the IK's reach) and its knee snapped back at
+    6 m/s as the foot let go. Here a body walks 1.4 m/s on with its left foot "down" for a second: the pin
+    slides after it, the leg stays bent, the knee moves at human speed."""
+    from core.body.skeleton import INDEX
+    from core.data.legik import Leg
+    from core.metrics.motion_quality import QualityBounds
+    from core.motion.postopt import plant_feet
+
+    glide, _, _ = _standing(np.zeros(FRAMES), "walk")
+    glide.trans[:, 0] = np.arange(FRAMES) * 1.4 / 30
+    glide.trans[:, 2] -= 0.05
+    glide.contacts = np.zeros((FRAMES, 4))
+    glide.contacts[10:40, [0, 2]] = 1.0  # the left ankle and ball
+    skeleton = anny_body().skeleton()
+    held = PostOptConfig(contact_drift=5.0)  # one pin for the whole stance, as where the network's foot stands
+    j = joints_of(plant_feet(glide, held), skeleton)
+    leg = Leg.of(skeleton, "left")
+    stretch = np.linalg.norm(j[:, leg.ankle] - j[:, leg.hip], axis=1) / (np.linalg.norm(leg.thigh) + np.linalg.norm(leg.shin))
+    knee = np.linalg.norm(np.diff(j[:, INDEX["left_knee"]], axis=0), axis=1) * 30
+    inner = stretch[8:-8]  # the end frames are the anchors' (straight legs here), held as they are
+    assert inner.max() < 0.98, f"the leg reaches {inner.max():.3f} of its length"
+    assert knee.max() < QualityBounds().pop_speed, f"the knee at {knee.max():.1f} m/s"
+
+
 def test_the_push_out_never_throws_the_pelvis(floor):
     """bedroom, lie -> sit -> stand -> walk -> squat, seed 9: a network leg 28 cm inside the bed as it gets up had
     the push-out's offset follow the depth frame by frame, 11 frames over 3 m/s (every teleport of the quality
