@@ -48,6 +48,7 @@ def calm_arms(motion: Motion, limit: float = 4.0, sigma: float = 3.0, passes: in
     skeleton = anny_body().skeleton(motion.phenotype)
     rot = axis_angle_to_matrix(torch.from_numpy(motion.rotations).double()).numpy()
     trans = torch.from_numpy(motion.trans.astype(np.float64))
+    changed = np.zeros(motion.rotations.shape[:2], bool)
     for _ in range(passes):
         joints = skeleton.forward_kinematics(trans, torch.from_numpy(rot))[0].numpy()
         calmed = False
@@ -64,6 +65,9 @@ def calm_arms(motion: Motion, limit: float = 4.0, sigma: float = 3.0, passes: in
             for k in chain:
                 average = gaussian_filter1d(rot[:, k], sigma, axis=0, mode="nearest")[eased]
                 rot[eased, k] = _rotations((1 - w) * rot[eased, k] + w * _rotations(average))
+                changed[eased, k] = True
         if not calmed:
             break
-    return replace(motion, rotations=matrix_to_axis_angle(torch.from_numpy(rot)).numpy())
+    rotations = motion.rotations.copy()  # what was not eased stays exactly as the network made it
+    rotations[changed] = matrix_to_axis_angle(torch.from_numpy(rot[changed])).numpy()
+    return replace(motion, rotations=rotations)
