@@ -30,7 +30,7 @@ from core.body.anny_body import anny_body
 from core.body.skeleton import INDEX, heading_of
 from core.data.motion import Motion
 from core.metrics.physical import FOOT_JOINTS, grounded_heights, joints_of, trunk_upright
-from core.runs import true_runs
+from core.runs import run_flags, true_runs
 from core.scene.support import Support
 
 
@@ -129,9 +129,7 @@ class MotionQuality:
         """The pops of a swinging foot in a walking stretch whose pelvis does not jump: a brisk walk's swing
         outruns the pop bound (the real walks at 0.93 m/s swing a foot at 3.5-3.8 m/s, four times the
         pelvis)."""
-        walking = np.zeros(len(self), bool)
-        for s in self.stretches:
-            walking[s.start:s.stop] = True
+        walking = run_flags([(s.start, s.stop) for s in self.stretches], len(self))
         return self.pops & walking & np.isin(self.fastest, SWING_JOINTS) & ~self.teleports
 
     @property
@@ -343,7 +341,7 @@ def _upright(z: np.ndarray, joints: np.ndarray, walking: np.ndarray, rest: tuple
     return tall & (zf >= level - UPRIGHT_MARGIN)
 
 
-def _transitions(motion: Motion, joints: np.ndarray, support: Support) -> list[Transition]:
+def _transitions(motion: Motion, joints: np.ndarray, z: np.ndarray, walking: np.ndarray) -> list[Transition]:
     """Up and down transitions at the anchors the motion's per-frame actions name (sit, lie, squat).
 
     A run of frames labelled with such actions (a lie may pass through sitting on the bed's edge) is one
@@ -353,17 +351,14 @@ def _transitions(motion: Motion, joints: np.ndarray, support: Support) -> list[T
     pose, and staying there REST_SECONDS at least, or it was cut off: a body lying back onto a bed has
     long reached the mattress's height with its pelvis); getting up runs the other way, from the last
     frame the whole body is still within STILL of the anchor's pose (a body sits up before its pelvis
-    rises) to the first it is upright in the UPRIGHT_SECONDS after."""
+    rises) to the first it is upright in the UPRIGHT_SECONDS after. `z` (T,) is the pelvis's height over the
+    floor, `walking` (T,) the walking stretches' frames."""
     if motion.actions is None or len(motion) < 2:
         return []
-    fps, z = motion.fps, motion.trans[:, 2].astype(np.float64)
-    z = z - np.nan_to_num(support.floor_at(motion.trans[:, :2]), nan=0.0)
+    fps = motion.fps
     drop = np.zeros(len(z))
     drop[1:] = -np.diff(z) * fps
     window = int(UPRIGHT_SECONDS * fps)
-    walking = np.zeros(len(motion), bool)
-    for a, b in _walks(motion):
-        walking[a:b] = True
     labels = np.asarray(motion.actions).astype(str)
     last, out = len(z) - 1, []
     for a, b in _label_runs(np.where(np.isin(labels, list(DOWN)), "rest", labels)):
@@ -408,9 +403,9 @@ def motion_quality(motion: Motion, support: Support | None = None,
     grounded = dict(zip(FOOT_JOINTS, grounded_heights(skeleton, stand)))
     feet_h, planted, feet_v = _feet(joints, grounded, support, motion.fps)
     feet_under, body_under = _under(motion, support)
-    pelvis_z = motion.trans[:, 2] - np.nan_to_num(support.floor_at(motion.trans[:, :2]), nan=0.0)
-    stretches = [_stretch(motion, joints, a, b, feet_h, planted, feet_v, pelvis_z, stand)
-                 for a, b in _walks(motion)]
+    pelvis_z = motion.trans[:, 2].astype(np.float64) - np.nan_to_num(support.floor_at(motion.trans[:, :2]), nan=0.0)
+    walks = _walks(motion)
+    stretches = [_stretch(motion, joints, a, b, feet_h, planted, feet_v, pelvis_z, stand) for a, b in walks]
     return MotionQuality(motion.fps, *_steps(joints), _root_turn(motion), _steps(motion.trans.astype(np.float64))[0],
                          feet_under, body_under, planted, stretches,
-                         _transitions(motion, joints, support), bounds)
+                         _transitions(motion, joints, pelvis_z, run_flags(walks, len(motion))), bounds)
