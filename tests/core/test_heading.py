@@ -70,3 +70,37 @@ def test_the_seed_that_spun_at_its_end_turns_no_faster_than_a_person(seed5):
     q = motion_quality(motion, pipeline.motion_scene.support)
     assert q.spins.sum() == 0 and q.root_turn.max() < 10.0
     assert all(s.facing_p95 <= q.bounds.facing_p95 for s in q.stretches)
+
+
+def test_a_body_that_spins_round_while_it_walks_is_turned_back_not_round_again():
+    # The network turned the long way round, 250 degrees, as it set off (office, sit -> stand -> walk -> squat
+    # -> sit, seed 2, frames 165-190): the short way to the travel direction flips sides halfway through, and
+    # pulling each frame the short way cancelled out.
+    h = np.zeros(150)
+    h[50:80] = np.linspace(0.0, -2 * np.pi, 30)
+    h[80:] = -2 * np.pi
+    out = face_travel(h, _walking(h).trans, FPS)
+    assert np.abs(out[15:-15]).max() <= FACING + math.radians(3.0), "it still turns round (or faces away)"
+
+
+def _setting_off(facing: float, turn_frames: int = 25) -> Motion:
+    """A body standing 40 frames facing `facing` (rad) away from where it then walks, along +x, speeding up
+    to 1.2 m/s over a third of a second and turning to face its way only as it goes (bedroom, lie -> sit ->
+    stand -> walk -> squat, seed 3, frames 602-630: still 100 degrees off at 0.4 m/s)."""
+    n = 150
+    speed = 1.2 * np.clip((np.arange(n) - 40) / 10, 0, 1)
+    h = facing * np.clip(1 - (np.arange(n) - 45) / turn_frames, 0, 1)
+    m = _walking(h)
+    m.trans[:, 0] = np.cumsum(speed) / FPS
+    return m
+
+
+def test_a_body_setting_off_facing_away_turns_on_the_spot_before_it_walks():
+    m = _setting_off(math.radians(150.0))
+    out = steady_heading(m)
+    speed = np.linalg.norm(np.gradient(m.trans[:, :2], axis=0), axis=1) * FPS
+    off = np.degrees(np.abs(np.angle(np.exp(1j * headings(out.rotations[:, 0])))))
+    walking = speed > 0.5
+    p95 = np.percentile(off[walking], 95)
+    assert p95 <= math.degrees(FACING), f"{p95:.0f} degrees off travel"
+    assert np.array_equal(out.rotations[[0, -1]], m.rotations[[0, -1]])
