@@ -4,7 +4,8 @@
 frame) that start in the start anchor's pose, follow the path and end in the end anchor's pose. The
 number of frames follows the path length and the walking speed the model learned (or `frames`); where
 a sample would have to walk faster than anyone in the data to arrive in time, the segment is
-completed again with the time that walk needs.
+completed again with the time that walk needs, and where it moves faster than a person it is slowed
+down there (core.motion.retime), unless `frames` says how long it is.
 A path too long for one pass (MAX_FRAMES) is cut into pieces completed one after another: each
 piece ends in mid-walk, with no pose given, and the next one starts from the pose it reached.
 
@@ -36,6 +37,7 @@ from core.motion.encoding import (MAX_FRAMES, PoseAnchor, SegmentFrame, action_i
                                   straight_trajectory, token_count, upsample, upsample_rotations)
 from core.motion.model import MotionModel
 from core.motion.postopt import match_ends
+from core.motion.retime import retime
 from core.polyline import nearest_on_polyline
 from core.scene.scene import Scene
 from core.scene.sdf_grid import SDFGrid
@@ -241,9 +243,9 @@ def complete(ms: MotionScene, start: PoseAnchor, end: PoseAnchor, path: np.ndarr
     out = []
     for s in range(samples):
         known = all(p.contacts is not None for p in parts[s])
-        m = steady_heading(Motion(np.concatenate([p.trans for p in parts[s]]),
-                                  np.concatenate([p.rotations for p in parts[s]]), FPS,
-                                  contacts=np.concatenate([p.contacts for p in parts[s]]) if known else None))
+        m = Motion(np.concatenate([p.trans for p in parts[s]]), np.concatenate([p.rotations for p in parts[s]]), FPS,
+                   contacts=np.concatenate([p.contacts for p in parts[s]]) if known else None)
+        m = steady_heading(m if frames else retime(m))
         m.actions = _label(m, start.action, end.action)
         m.trans[:, 2] *= ratio
         m.meta = {"generator": "core.motion.complete", "refined": refine, "seed": seed, "sample": s,

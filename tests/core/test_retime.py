@@ -1,0 +1,49 @@
+"""Slowing the network's rushes: a sit that drops like a stone takes the time a person takes, along the
+same course, with the same ends; a motion at a person's pace is left exactly as it is."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from scipy.spatial.transform import Rotation
+
+from core.body.anny_body import anny_body
+from core.body.skeleton import standing_root
+from core.data.motion import Motion
+from core.motion.retime import RISE_SPEED, retime
+
+FPS = 30.0
+
+
+def _dropping(frames: int = 60, drop: tuple[int, int] = (30, 34)) -> Motion:
+    """A body standing still whose pelvis drops 0.45 m over `drop` frames (a sit that is a 0.1 s dip:
+    apartment, lie -> walk -> sit, motion_00 frames 355-365, was a 0.3 s one)."""
+    rot = np.zeros((frames, 22, 3))
+    rot[:, 0] = Rotation.from_matrix(standing_root(torch.tensor(0.0, dtype=torch.float64)).numpy()).as_rotvec()
+    trans = np.zeros((frames, 3))
+    stand = anny_body().standing_pelvis_height()
+    a, b = drop
+    trans[:, 2] = stand - 0.45 * np.clip((np.arange(frames) - a) / (b - a), 0, 1)
+    trans[:, 0] = np.linspace(0.0, 0.3, frames)  # drifting a little, so the course is more than a line down
+    contacts = np.ones((frames, 4))
+    return Motion(trans, rot, FPS, contacts=contacts)
+
+
+def test_a_drop_like_a_stone_takes_the_time_a_person_takes_along_the_same_course():
+    m = _dropping()
+    out = retime(m)
+    sink = np.abs(np.diff(out.trans[:, 2].astype(np.float64))) * FPS
+    assert sink.max() <= RISE_SPEED * 1.05, f"the pelvis still sinks at {sink.max():.2f} m/s"
+    assert len(out) > len(m)
+    assert np.array_equal(out.trans[[0, -1]], m.trans[[0, -1]])
+    assert np.array_equal(out.rotations[[0, -1]], m.rotations[[0, -1]])
+    # Every new frame lies on the original course: the pelvis's x says how far along, and z follows.
+    z_on_course = np.interp(out.trans[:, 0], m.trans[:, 0], m.trans[:, 2])
+    assert np.abs(out.trans[:, 2] - z_on_course).max() < 1e-4
+    assert out.contacts is not None and out.contacts.shape == (len(out), 4)
+
+
+def test_a_motion_at_a_persons_pace_is_left_as_it_is():
+    m = _dropping(drop=(10, 40))  # 0.45 m in a second
+    out = retime(m)
+    assert len(out) == len(m) and np.array_equal(out.trans, m.trans) and np.array_equal(out.rotations, m.rotations)
