@@ -381,6 +381,27 @@ def _stance(points: np.ndarray, floor: float, contacts: np.ndarray | None, joint
     return (points[:, 2] < floor + cfg.stance_height) & (_speed(points) < cfg.stance_speed)
 
 
+SIDES = {side: [FOOT_JOINTS.index(f"{side}_ankle"), FOOT_JOINTS.index(f"{side}_foot")] for side in ("left", "right")}
+
+
+def one_foot_down(contacts: np.ndarray) -> np.ndarray:
+    """(T, 4) the network's foot contacts with no frame where both feet are up: there, the foot that stood
+    last stands on (as it did in the frame before) until the other comes down. Nobody in these motions
+    runs or jumps, yet the network lifts both feet for a third of a second now and then, and a body whose
+    feet are both in the air glides (apartment seed 1 frames 441-452: the stance foot let go, the swinging
+    toe slid along the floor at 2 m/s)."""
+    out = np.asarray(contacts, np.float64).copy()
+    left, right = SIDES["left"], SIDES["right"]
+    for t in range(1, len(out)):
+        up = out[t, left].max() <= 0.5 and out[t, right].max() <= 0.5
+        if not up:
+            continue
+        last = left if out[t - 1, left].max() >= out[t - 1, right].max() else right
+        if out[t - 1, last].max() > 0.5:
+            out[t, last] = out[t - 1, last]
+    return out
+
+
 def _turned_towards(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Rotations a (N, 3, 3) turned w (N,) of the way to b."""
     delta = Rotation.from_matrix(np.swapaxes(a, -1, -2) @ b).as_rotvec() * w[:, None]
@@ -428,12 +449,13 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
     feet = []
     step = 1.5 * cfg.foot_speed / motion.fps  # a mean speed: the swing over a restart's gap peaks a third higher
     busy = np.zeros(len(trans), bool)
+    contacts = None if motion.contacts is None else one_foot_down(motion.contacts)
     for side in ("left", "right"):
         leg = Leg.of(skel, side)
         ankle, toe = joints[:, leg.ankle], joints[:, leg.foot]
         toe_floor = ankle_floor + (skel.offsets.double().numpy()[leg.foot][1])
-        ankle_low = _stance(ankle, ankle_floor, motion.contacts, FOOT_JOINTS.index(f"{side}_ankle"), cfg)
-        toe_low = _stance(toe, toe_floor, motion.contacts, FOOT_JOINTS.index(f"{side}_foot"), cfg)
+        ankle_low = _stance(ankle, ankle_floor, contacts, FOOT_JOINTS.index(f"{side}_ankle"), cfg)
+        toe_low = _stance(toe, toe_floor, contacts, FOOT_JOINTS.index(f"{side}_foot"), cfg)
         # A stance the network says is one lasts as long as it says; guessed stances are re-planted often.
         drift = cfg.contact_drift if motion.contacts is not None else cfg.drift
         # Heel and toe let go together: one held while the other restarts kept the foot pinned, never stepping,

@@ -376,3 +376,19 @@ def test_the_push_out_never_throws_the_pelvis(floor):
     assert np.abs(out.trans - m.trans).max() > 0.05  # it still pushes
     free = push_out(m, floor, replace(cfg, push_speed=1e3))  # unlimited, the offset follows the dip faster
     assert np.linalg.norm(np.diff(free.trans - m.trans, axis=0), axis=1).max() * 30 > 2 * cfg.push_speed
+
+
+def test_a_walk_the_network_lifts_both_feet_in_keeps_the_last_foot_down_until_the_other_lands():
+    from core.motion.postopt import SIDES, one_foot_down
+
+    # Left foot down for frames 0-9, both up for 10-14 (the network's third of a second of flight),
+    # right foot down from 15 on (apartment seed 1 frames 441-452).
+    c = np.zeros((25, 4))
+    c[:10, SIDES["left"]] = [0.9, 0.8]
+    c[15:, SIDES["right"]] = 0.9
+    out = one_foot_down(c)
+    down = np.maximum(out[:, SIDES["left"]].max(1), out[:, SIDES["right"]].max(1)) > 0.5
+    assert down.all(), f"no foot down at frames {np.flatnonzero(~down)}"
+    assert np.array_equal(out[10:15, SIDES["left"]], np.tile([0.9, 0.8], (5, 1)))  # the left foot stood on
+    assert np.array_equal(out[15:], c[15:]) and np.array_equal(out[:10], c[:10])
+    assert np.array_equal(one_foot_down(np.zeros((5, 4))), np.zeros((5, 4)))  # a body on a bed stays up
