@@ -14,7 +14,8 @@ and a hand or knee may graze furniture. In order:
 2. foot planting: while an ankle (or toe) is on the floor (the network's predicted contacts where it
    gives them, else low and slow), it is pinned where it stands; between two predicted stances the
    foot swings from one pin to the next, raised in an arc (a network that glides a foot still says when
-   it is down: the steps are its own), and the leg is re-solved with the analytic leg IK (core.data.legik), swinging from where
+   it is down: the steps are its own; where it has both feet up, the foot that stood last stands on until the
+   other comes down), and the leg is re-solved with the analytic leg IK (core.data.legik), swinging from where
    it is; the end frames (the anchors) keep their legs, and the change eases in from them.
    After planting, a second push-out (the same, from the planted pose) takes out what the re-solved
    legs put into the scene.

@@ -1,7 +1,7 @@
 """Taking the rush out of the network's timing.
 
 The motion CVAE often does the right thing too fast: it gets up from a bed in half a second, drops onto a
-seat in a third of one, swings the legs off a mattress at 5-7 m/s at the foot. No clean-up of the poses
+seat in a third of one, swings the legs off a mattress at up to 5 m/s at the foot. No clean-up of the poses
 can slow a movement down; giving it more time can. Where the body moves faster than a person does (any
 joint faster than LIMB_SPEED, the pelvis up or down faster than RISE_SPEED, the trunk tipping faster than
 TILT_SPEED), those frames are spread over more time, easing in and out over PACE_SMOOTH: the motion is
