@@ -206,6 +206,22 @@ class AnnyBody:
         return Skeleton(offsets)
 
     @functools.lru_cache(maxsize=16)
+    def toe_tip(self, side: str, phenotype: Phenotype = Phenotype()) -> tuple[np.ndarray, float]:
+        """The tip of one foot's toes (its foremost vertex): (3,) its offset from the ball (`side`_foot)
+        joint in SMPL axes, the frame that joint turns, and its height over the floor standing flat."""
+        tpose = Pose(torch.zeros(1, 3), torch.eye(3).repeat(1, NUM_JOINTS, 1, 1))
+        tpose.rotations[0, 0] = SMPL_TO_WORLD
+        tpose.trans[0, 2] = self.standing_pelvis_height(phenotype)
+        with torch.no_grad():
+            out = self.forward(tpose, phenotype, topology="scoring")
+        v, j = out.vertices[0].double().numpy(), out.joints[0].double().numpy()
+        ball, other = j[INDEX[f"{side}_foot"]], j[INDEX[f"{'right' if side == 'left' else 'left'}_foot"]]
+        feet = v[self.foot_vertices("scoring")]
+        mine = feet[np.linalg.norm(feet - ball, axis=1) < np.linalg.norm(feet - other, axis=1)]
+        tip = mine[np.argmin(mine[:, 1])]  # SMPL's forward is the world's -y, upright
+        return SMPL_TO_WORLD.double().numpy().T @ (tip - ball), float(tip[2])
+
+    @functools.lru_cache(maxsize=16)
     def standing_pelvis_height(self, phenotype: Phenotype = Phenotype()) -> float:
         tpose = Pose(torch.zeros(1, 3), torch.eye(3).repeat(1, NUM_JOINTS, 1, 1))
         tpose.rotations[0, 0] = SMPL_TO_WORLD

@@ -16,7 +16,9 @@ and a hand or knee may graze furniture. In order:
    foot swings from one pin to the next, raised in an arc (a network that glides a foot still says when
    it is down: the steps are its own; where it has both feet up, the foot that stood last stands on until the
    other comes down), and the leg is re-solved with the analytic leg IK (core.data.legik), swinging from where
-   it is; the end frames (the anchors) keep their legs, and the change eases in from them.
+   it is. A stance has one place for heel and ball; a standing foot is on the floor, never in it (its ball and
+   toes pitched up as far as that takes); a foot the hip has walked on from rolls onto its ball, heel up, as a
+   person's does pushing off. The end frames (the anchors) keep their legs, and the change eases in from them.
    After planting, a second push-out (the same, from the planted pose) takes out what the re-solved
    legs put into the scene.
 3. anchor match: the differences to the anchors' poses at the first and last frames are faded in
@@ -295,19 +297,39 @@ def _let_go(points: np.ndarray, low: np.ndarray, drift: float, step: float, busy
     return out
 
 
-def _pins(points: np.ndarray, low: np.ndarray, cfg: PostOptConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Per-frame pinned xy of one foot joint and how strongly it is pinned (1 in stance, easing off).
-    A run that holds the first or last frame stays where the anchor there put the foot."""
-    pin = points[:, :2].copy()
-    weight = np.zeros(len(points))
+def _foot_pins(ankle: np.ndarray, toe: np.ndarray, ankle_low: np.ndarray, toe_low: np.ndarray,
+               cfg: PostOptConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per-frame pinned xy of a foot's ankle and ball and how strongly each is pinned (1 in stance, easing
+    off). A stance (heel or ball down, or both) has one place: where the foot lies flat in it (where it
+    never does, where each joint is down). Pinned apart, the heel's place and the ball's were up to 15 cm
+    out of line, and the foot slid from one to the other as the heel came up. A stance that holds the first
+    or last frame stays where the anchor there put the foot."""
+    a_at, t_at = ankle[:, :2].copy(), toe[:, :2].copy()
+    for a, b in true_runs(ankle_low | toe_low):
+        held = 0 if a == 0 else len(ankle) - 1 if b == len(ankle) else None
+        if held is not None:
+            a_at[a:b], t_at[a:b] = ankle[held, :2], toe[held, :2]
+            continue
+        frames = np.arange(a, b)
+        flat = frames[ankle_low[a:b] & toe_low[a:b]]
+        for at, points, low in ((a_at, ankle, ankle_low), (t_at, toe, toe_low)):
+            on = flat if len(flat) else frames[low[a:b]]
+            if len(on):
+                at[a:b] = np.median(points[on, :2], axis=0)
+    return (*_pins(ankle_low, a_at, cfg), *_pins(toe_low, t_at, cfg))
+
+
+def _pins(low: np.ndarray, at: np.ndarray, cfg: PostOptConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame pinned xy of one foot joint (`at`, (N, 2), its place in each run of `low`) and how
+    strongly it is pinned: 1 in stance, held a little before and after, fading."""
+    pin = at.copy()
+    weight = np.zeros(len(at))
     for a, b in true_runs(low):
-        held = 0 if a == 0 else len(points) - 1 if b == len(points) else None
-        pin[a:b] = points[held, :2] if held is not None else np.median(points[a:b, :2], axis=0)
         weight[a:b] = 1.0
-        for k in range(1, cfg.ease + 1):  # hold the pin a little before and after, fading
+        for k in range(1, cfg.ease + 1):
             for f in (a - k, b - 1 + k):
-                if 0 <= f < len(points) and weight[f] < 1 - k / (cfg.ease + 1):
-                    pin[f], weight[f] = pin[a] if f < a else pin[b - 1], 1 - k / (cfg.ease + 1)
+                if 0 <= f < len(at) and weight[f] < 1 - k / (cfg.ease + 1):
+                    pin[f], weight[f] = at[a] if f < a else at[b - 1], 1 - k / (cfg.ease + 1)
     return pin, weight
 
 
@@ -417,6 +439,56 @@ def _within_reach(target: np.ndarray, hip: np.ndarray, reach: float) -> np.ndarr
     return hip + off * np.minimum(1.0, reach / np.maximum(dist, 1e-9))
 
 
+def _kept_above(origin: np.ndarray, g: np.ndarray, offset: np.ndarray, floor: float) -> np.ndarray:
+    """Joint rotations g (N, 3, 3), each pitched up just enough to keep the point `offset` away from the
+    joint (at the (N, 3) `origin`) at height `floor` or above: a foot's ball over its ankle, its toes' tip
+    over its ball. The network points a foot it stands on toes down as often as not, and with the ankle on
+    the floor its ball went 3-6 cm into it, which the push-out and bend-out then took out by lifting the
+    body and bending the leg, off its pin."""
+    point = g @ offset
+    length = float(np.linalg.norm(offset))
+    low = point[:, 2] < floor - origin[:, 2]
+    if not low.any():
+        return g
+    z = np.clip(floor - origin[low, 2], -length, length)
+    flat = point[low, :2] / np.maximum(np.linalg.norm(point[low, :2], axis=1, keepdims=True), 1e-9)
+    goal = np.column_stack([flat * np.sqrt(length ** 2 - z ** 2)[:, None], z])
+    out = g.copy()
+    out[low] = _turn_towards(g[low], offset, goal, np.ones(int(low.sum())))
+    return out
+
+
+def _rolled(ankle: np.ndarray, g_ankle: np.ndarray, hip: np.ndarray, toe: np.ndarray, reach: float,
+            stands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ankle targets (N, 3) no farther than `reach` from the (N, 3) hips, and the ankles' rotations (N, 3, 3).
+    A standing foot (`stands`, (N,), how firmly) the hip has moved too far from rolls onto its ball: the heel
+    lifts, the ball (the ankle's `toe` offset away) stays where it stood, as a person's does pushing off
+    (held flat, the foot slid after the hip: 85 % of the walking frames without a planted foot wanted a leg
+    longer than the leg). A foot whose ball is out of reach too, or that swings, slides after the hip
+    (_within_reach) rather than straighten the leg, whose knee then snapped back as it let go."""
+    slid = _within_reach(ankle, hip, reach)
+    ball = ankle + g_ankle @ toe
+    foot = float(np.linalg.norm(toe))
+    off = ball - hip
+    d = np.linalg.norm(off, axis=1)
+    rolls = (np.linalg.norm(ankle - hip, axis=1) > reach) & (d < reach + foot) & (stands > 0)
+    if not rolls.any():
+        return slid, g_ankle
+    # The ankle's places on the foot's circle about its ball at the leg's reach: the nearest to where it was.
+    n = off[rolls] / d[rolls, None]
+    along = (d[rolls] ** 2 + reach ** 2 - foot ** 2) / (2 * d[rolls])
+    radius = np.sqrt(np.maximum(reach ** 2 - along ** 2, 0.0))
+    centre = hip[rolls] + along[:, None] * n
+    to = ankle[rolls] - centre
+    to -= np.sum(to * n, axis=1, keepdims=True) * n
+    rolled = centre + radius[:, None] * to / np.maximum(np.linalg.norm(to, axis=1, keepdims=True), 1e-9)
+    w = stands[rolls, None]
+    out, g = slid.copy(), g_ankle.copy()
+    out[rolls] = w * rolled + (1 - w) * slid[rolls]
+    g[rolls] = _turn_towards(g_ankle[rolls], toe, ball[rolls] - out[rolls], np.ones(int(rolls.sum())))
+    return out, g
+
+
 def _rate_limited(x: np.ndarray, limit: np.ndarray) -> np.ndarray:
     """x (N, D) with no step from a frame to the next longer than limit (N-1,): a forward pass, then a
     backward one from x's last frame over its result, which leaves every step within the limit."""
@@ -463,13 +535,13 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         # while the body glided on (bedroom seed 1: both feet dragged 3-15 cm up for 35 frames).
         gap = _let_go(ankle, ankle_low | toe_low, drift, step, busy)
         busy |= gap
-        feet.append(_Foot(leg, ankle, toe, glob[:, leg.ankle], *_pins(ankle, ankle_low & ~gap, cfg),
-                          *_pins(toe, toe_low & ~gap, cfg)))
+        feet.append(_Foot(leg, ankle, toe, glob[:, leg.ankle], *_foot_pins(ankle, toe, ankle_low & ~gap,
+                                                                            toe_low & ~gap, cfg)))
     front = glob[:, 0, :, 2]  # the pelvis's front, whichever way the body lies
     # The end frames are the anchors: their legs stay as they are, and the change eases in from them.
     hold = np.maximum(_fade(len(trans), cfg.ease), _fade(len(trans), cfg.ease)[::-1])
     fastest = _swing_limit(trans, motion.fps, cfg)
-    for foot, other in ((feet[0], feet[1]), (feet[1], feet[0])):
+    for side, foot, other in (("left", feet[0], feet[1]), ("right", feet[1], feet[0])):
         leg, ankle, toe = foot.leg, foot.ankle, foot.toe
         toe_floor = ankle_floor + (skel.offsets.double().numpy()[leg.foot][1])
         target = ankle.copy()
@@ -478,6 +550,11 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         from_toe = np.concatenate([foot.t_pin, toe[:, 2:]], 1) - (foot.g_ankle @ leg.toe)
         target[:, :2] += roll[:, None] * (from_toe[:, :2] - target[:, :2])
         target[:, :2] += foot.a_w[:, None] * (foot.a_pin - target[:, :2])
+        # A foot in stance stands on the floor: the network holds one 3-8 cm up as often as not, most of all
+        # while the other lands, and a body on a hovering foot glides.
+        toe_down = toe_floor - (foot.g_ankle @ leg.toe)[:, 2]
+        target[:, 2] += roll * (toe_down - target[:, 2])
+        target[:, 2] += foot.a_w * (ankle_floor - target[:, 2])
         if motion.contacts is not None:  # between two of its stances the foot swings from one to the next
             gap, xy, z = _swings(target[:, :2], foot.stands, ankle_floor, motion.fps, cfg)
             target[gap, :2], target[gap, 2] = xy[gap], np.maximum(target[gap, 2], z[gap])
@@ -488,12 +565,18 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         swing *= (_speed(ankle) >= cfg.stance_speed) * (1 - foot.stands) * other.stands
         target[:, 2] += np.convolve(swing, np.ones(5) / 5, mode="same")
         # A flat foot (both down) turns so its toe points at the toe's pin, keeping both joints still.
-        toe_goal = np.concatenate([foot.t_pin, toe[:, 2:]], 1)
+        toe_goal = np.concatenate([foot.t_pin, toe[:, 2:] + foot.t_w[:, None] * (toe_floor - toe[:, 2:])], 1)
         g_ankle = _turn_towards(foot.g_ankle, leg.toe, toe_goal - target, foot.a_w * foot.t_w * (1 - hold))
         length = np.linalg.norm(leg.thigh) + np.linalg.norm(leg.shin)
-        target = _within_reach(target, joints[:, leg.hip], cfg.reach * length)
+        g_ankle = _kept_above(target, g_ankle, leg.toe, toe_floor)
+        unrolled = g_ankle
+        target, g_ankle = _rolled(target, unrolled, joints[:, leg.hip], leg.toe, cfg.reach * length, foot.stands)
         target += hold[:, None] * (ankle - target)
         target = _rate_limited(target, np.maximum(np.linalg.norm(np.diff(ankle, axis=0), axis=1), fastest))
+        # The ball too: pitching the foot (onto its ball, or up off the floor) must not flick it faster.
+        ball = _rate_limited(target + g_ankle @ leg.toe, np.maximum(np.linalg.norm(np.diff(toe, axis=0), axis=1),
+                                                                    fastest))
+        g_ankle = _turn_towards(g_ankle, leg.toe, ball - target, np.ones(len(target)))
         # The knee bends the way it did (a leg whose target stays put comes back as it was), a nearly
         # straight one towards the pelvis's front, and never by a switch between the two: a knee a centimetre
         # off the line bent along that centimetre's direction, sideways as often as not, and jumped 15-20 cm
@@ -504,7 +587,11 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         knee -= np.sum(knee * line, axis=1, keepdims=True) * line  # off the hip-ankle line
         solved = leg_ik(leg, rot[:, 0], trans, target, g_ankle, knee, keep=(rot[:, leg.hip], rot[:, leg.knee]))
         # The anchors' legs exactly as they are: the knee's lean to the front gives them back only nearly.
-        for joint, r in zip((leg.hip, leg.knee, leg.ankle), solved):
+        # A rolling foot bends at its ball: the toes stay as they were, and never go into the floor.
+        tip, tip_floor = anny_body().toe_tip(side, motion.phenotype)
+        toes = _kept_above(target + g_ankle @ leg.toe, unrolled @ rot[:, leg.foot], tip, tip_floor)
+        toes = np.swapaxes(g_ankle, -1, -2) @ toes
+        for joint, r in zip((leg.hip, leg.knee, leg.ankle, leg.foot), (*solved, toes)):
             rot[:, joint] = _turned_towards(r, rot[:, joint], hold)
     rotations = matrix_to_axis_angle(torch.from_numpy(rot)).numpy()
     return replace(motion, trans=trans, rotations=rotations)

@@ -239,7 +239,12 @@ def test_the_seed_whose_toes_went_under_the_floor_slab_keeps_them_above_it():
 
 def test_a_gliding_walk_steps_where_the_network_says_its_feet_are_down():
     """The network's legs glide along with the pelvis, but its predicted contacts alternate: the clean-up
-    pins each stance and swings the foot from one pin to the next, so the body takes real steps."""
+    pins each stance and swings the foot from one pin to the next, so the body takes real steps, its feet
+    on the floor and not in it. Both ends are anchors gliding 5 cm deep in the floor (as the network's legs
+    are), and the last stance, which holds the end, is pinned where the end anchor has the foot, 0.47 m on
+    from where it lands and out of the leg's reach for five frames, where the foot hovers: of the 60 frames,
+    9 have no foot planted, all of them there. Out of reach, the foot once pointed its toes 4 cm into the
+    floor, which the report read as planted."""
     from core.metrics.motion_quality import motion_quality
     from core.motion.postopt import plant_feet
 
@@ -250,10 +255,14 @@ def test_a_gliding_walk_steps_where_the_network_says_its_feet_are_down():
     left, right = phase < 18, (phase >= 15) | (phase < 3)
     glide.contacts = np.stack([left, right, left, right], 1).astype(float)
     before = motion_quality(glide).stretches[0]
-    after = motion_quality(plant_feet(glide, PostOptConfig())).stretches[0]
+    report = motion_quality(plant_feet(glide, PostOptConfig()))
+    after = report.stretches[0]
     assert before.planted_share < 0.5 and before.skate / 30 > 0.02
-    assert after.planted_share >= 0.9 and after.skate / 30 < 0.01, after
-    assert 0.4 <= after.step_length <= 0.6 and 1.7 <= after.cadence <= 2.3, after
+    assert after.planted_share >= 0.85 and after.skate / 30 < 0.016, after
+    assert report.planted[6:44].any(1).all(), np.flatnonzero(~report.planted.any(1))
+    assert report.feet_under[6:-6].max() < 0.015  # the end frames are the anchors', 5 cm in the floor here
+    # 0.5 m steps, the first from the start anchor's foot (0.77 m: that foot stood back, at the start's pin)
+    assert 0.4 <= after.step_length <= 0.8 and 1.7 <= after.cadence <= 2.3, after
 
 
 def test_the_clean_up_does_not_jolt_a_walking_pelvis():
@@ -394,4 +403,69 @@ def test_a_walk_the_network_lifts_both_feet_in_keeps_the_last_foot_down_until_th
     assert np.array_equal(out[10:15, SIDES["left"]], np.tile([0.9, 0.8], (5, 1)))  # the left foot stood on
     assert np.array_equal(out[15:], c[15:]) and np.array_equal(out[:10], c[:10])
     assert np.array_equal(one_foot_down(np.zeros((5, 4))), np.zeros((5, 4)))  # a body on a bed stays up
+
+
+
+def test_a_foot_the_hip_walks_on_from_rolls_onto_its_ball():
+    """Of the walking frames without a planted foot (seeds 0-3), 85 % wanted a stance leg longer than the leg:
+    the foot, held flat, slid after the hip. Here a body walks on at 1 m/s with its left foot down for two
+    thirds of a second: the heel lifts and the ball stays where it stood, on the floor."""
+    from core.data.legik import Leg
+    from core.metrics.physical import FOOT_JOINTS, grounded_heights
+    from core.motion.postopt import plant_feet
+
+    glide, _, _ = _standing(np.zeros(FRAMES), "walk")
+    glide.trans[:, 0] = np.arange(FRAMES) * 1.0 / 30
+    glide.trans[:, 2] -= 0.05
+    glide.contacts = np.zeros((FRAMES, 4))
+    glide.contacts[10:30, [0, 2]] = 1.0  # the left ankle and ball...
+    glide.contacts[30:, [1, 3]] = 1.0  # ...then the right foot
+    skeleton = anny_body().skeleton()
+    grounded = dict(zip(FOOT_JOINTS, grounded_heights(skeleton, anny_body().standing_pelvis_height())))
+    j = joints_of(plant_feet(glide, PostOptConfig(contact_drift=5.0)), skeleton)
+    leg = Leg.of(skeleton, "left")
+    ball, ankle = j[11:30, leg.foot], j[11:30, leg.ankle]  # the pin eases in over the stance's first frame
+    assert np.linalg.norm(ball[:, :2] - ball[0, :2], axis=1).max() < 0.01, "the ball slid"
+    assert np.abs(ball[:, 2] - grounded["left_foot"]).max() < 0.01, "the ball left the floor"
+    assert ankle[-1, 2] - grounded["left_ankle"] > 0.025, "the heel stayed down"
+
+
+def test_a_foot_the_network_points_toes_down_stands_on_the_floor_not_in_it():
+    """The network points a foot it stands on toes down as often as not: with its ankle on the floor, the ball
+    went 3-6 cm into it (the push-out and bend-out then took the foot off its pin). The foot pitches up."""
+    from core.data.legik import Leg
+    from core.metrics.physical import FOOT_JOINTS, grounded_heights
+    from core.motion.postopt import plant_feet
+
+    m, _, _ = _standing(np.zeros(FRAMES), "walk")
+    m.trans[:, 0] = 0.0
+    leg = Leg.of(anny_body().skeleton(), "left")
+    m.rotations[:, leg.ankle] = [0.5, 0.0, 0.0]  # 29 degrees about the ankle's x axis: toes down
+    m.contacts = np.ones((FRAMES, 4))
+    skeleton = anny_body().skeleton()
+    grounded = dict(zip(FOOT_JOINTS, grounded_heights(skeleton, anny_body().standing_pelvis_height())))
+    assert joints_of(m, skeleton)[:, leg.foot, 2].min() < grounded["left_foot"] - 0.02  # the ball under the floor
+    out = plant_feet(m, PostOptConfig())
+    with torch.no_grad():
+        v = anny_body().forward(out.pose(), topology="scoring").vertices.numpy()
+    feet = anny_body().foot_vertices("scoring")
+    inner = slice(5, -5)  # the end frames are the anchors', left as they are
+    assert joints_of(out, skeleton)[inner, leg.foot, 2].min() > grounded["left_foot"] - 0.005
+    assert v[inner][:, feet, 2].min() > -0.01, f"a foot {100 * -v[inner][:, feet, 2].min():.1f} cm in the floor"
+
+
+def test_a_stance_has_one_place_for_its_heel_and_its_ball():
+    """Pinned apart (each at its own median), the heel's place and the ball's were up to 15 cm out of line for
+    a foot the network glides, and the foot slid from one to the other as the heel came up. Here a foot
+    glides 1 cm a frame, heel down for frames 5-14, ball for 10-24: both pins are where the foot lay flat."""
+    from core.motion.postopt import _foot_pins
+
+    n = 30
+    ankle = np.column_stack([np.arange(n) * 0.01, np.zeros(n), np.full(n, 0.08)])
+    toe = ankle + [0.14, 0.0, -0.05]
+    heel, ball = np.zeros(n, bool), np.zeros(n, bool)
+    heel[5:15], ball[10:25] = True, True
+    a_pin, a_w, t_pin, t_w = _foot_pins(ankle, toe, heel, ball, PostOptConfig())
+    assert np.allclose(a_pin[5:15], ankle[10:15, :2].mean(0)) and np.allclose(t_pin[10:25], toe[10:15, :2].mean(0))
+    assert np.all(a_w[5:15] == 1) and np.all(t_w[10:25] == 1)
 
