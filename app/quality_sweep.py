@@ -22,8 +22,9 @@ ACTIONS = "lie,sit,stand,walk,squat"
 WITHOUT_LIE = {"office": "sit,stand,walk,squat,sit"}  # no bed or sofa to lie on
 COLUMNS = ["motions", "frames", "pops", "pops of swinging feet", "spins", "teleports", "feet > 2 cm (%)",
            "feet under, worst (cm)", "walks", "step (m) median", "step (m) worst", "cadence (/s) median",
-           "cadence (/s) worst", "planted (%) worst", "skate (cm/frame) mean", "skate (cm/frame) worst",
-           "facing p95 (deg) worst", "pelvis jerk (m/s3) median",
+           "cadence (/s) worst", "planted (%) median", "planted (%) worst", "walks planted < 95 %",
+           "skate (cm/frame) mean", "skate (cm/frame) worst", "facing p95 (deg) worst", "walks facing > 25 deg",
+           "pelvis jerk (m/s3) median",
            "walking pelvis height (% of standing) lowest", "sit / stand (s) shortest", "sit / stand (s) longest",
            "get-up / lie-down (s) shortest", "get-up / lie-down (s) longest", "falls", "cut off"]
 LYING = ("get-up", "lie-down")
@@ -62,9 +63,11 @@ def row(reports: list[MotionQuality]) -> list[float]:
             100 * max((float(q.feet_under.max(initial=0.0)) for q in reports), default=0.0), len(walks),
             med(s.step_length for s in walks), _worst([s.step_length for s in walks], *b.step_length) if b else nan,
             med(s.cadence for s in walks), _worst([s.cadence for s in walks], *b.cadence) if b else nan,
-            100 * ext([s.planted_share for s in walks], min),
+            100 * med(s.planted_share for s in walks), 100 * ext([s.planted_share for s in walks], min),
+            sum(s.planted_share < b.planted_share for s in walks) if b else 0,
             100 * ext([s.skate for s in walks], np.mean) / fps, 100 * ext([s.skate for s in walks], max) / fps,
-            ext([s.facing_p95 for s in walks], max), med(s.jerk for s in walks),
+            ext([s.facing_p95 for s in walks], max), sum(s.facing_p95 > b.facing_p95 for s in walks) if b else 0,
+            med(s.jerk for s in walks),
             100 * ext([s.height for s in walks], min),
             ext([t.seconds for t in sits if t.settled], min), ext([t.seconds for t in sits if t.settled], max),
             ext([t.seconds for t in lies if t.settled], min), ext([t.seconds for t in lies if t.settled], max),
@@ -118,7 +121,8 @@ def quality_table(scenes: int = 5, samples: int = 10, seed: int = 0,
                  else "") + "; feet > 2 cm: share of frames with a foot vertex more than 2 cm under its support; "
              "falls: transitions whose pelvis drops faster than a person sits; cut off: transitions that do not "
              "settle before the motion ends; pops of swinging feet: those of a foot swinging in a walking "
-             "stretch.",
+             "stretch; walks planted < 95 % and walks facing > 25 deg: the walking stretches with a planted foot "
+             "in fewer of their frames, and those facing further off travel at the 95th percentile.",
              f"{time.perf_counter() - t0:.0f} s on this machine."] + [f"not made: {s}" for s in skipped]
     return Table("Motion quality of synth on the built-in scenes", COLUMNS, rows, notes,
                  setup={"scenes": names, "seeds": seeds, "actions": ACTIONS})

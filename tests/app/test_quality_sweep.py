@@ -14,5 +14,7 @@ def test_one_scene_one_seed_beside_the_real_clips():
     assert table.rows["all scenes"] == table.rows["studio"]
     real = dict(zip(COLUMNS, table.rows["real clips (reference)"]))
     assert real["walks"] == 2 and 0.5 <= real["step (m) median"] <= 0.8 and real["spins"] == 0
+    assert real["walks planted < 95 %"] == 0 and real["walks facing > 25 deg"] == 0
+    assert 0 <= studio["walks planted < 95 %"] <= studio["walks"] and studio["planted (%) median"] <= 100
     assert math.isfinite(real["get-up / lie-down (s) longest"])
     assert "seeds 5-5" in table.notes[0]
