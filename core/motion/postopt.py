@@ -17,8 +17,9 @@ and a hand or knee may graze furniture. In order:
    it is down: the steps are its own; where it has both feet up, the foot that stood last stands on until the
    other comes down), and the leg is re-solved with the analytic leg IK (core.data.legik), swinging from where
    it is. A stance has one place for heel and ball; a standing foot is on the floor, never in it (its ball and
-   toes pitched up as far as that takes); a foot the hip has walked on from rolls onto its ball, heel up, as a
-   person's does pushing off. The end frames (the anchors) keep their legs, and the change eases in from them.
+   toes pitched up as far as that takes); the pelvis sinks a little where a standing foot would be out of the
+   leg's reach, and a foot the hip has walked on from rolls onto its ball, heel up, as a person's does pushing
+   off. The end frames (the anchors) keep their legs, and the change eases in from them.
    After planting, a second push-out (the same, from the planted pose) takes out what the re-solved
    legs put into the scene.
 3. anchor match: the differences to the anchors' poses at the first and last frames are faded in
@@ -52,6 +53,7 @@ from core.data.motion import Motion
 from core.metrics.physical import CONTACT_TOLERANCE, FOOT_JOINTS
 from core.motion.calm_arms import calm_arms
 from core.motion.encoding import PoseAnchor
+from core.motion.heading import walking_weight
 from core.polyline import nearest_on_polyline
 from core.runs import true_runs
 from core.scene.sdf_grid import Field
@@ -103,6 +105,7 @@ class PostOptConfig:
     # from where the network's gliding foot had got to snapped the foot (and knee) 17 cm a frame to catch up.
     foot_swing: float = 3.0  # x the pelvis's speed (under the swing's peak, 3.7x, which the knee overshoots)
     foot_speed: float = 2.0  # m/s a foot may always move at (setting off, turning on the spot)
+    drop_max: float = 0.05  # m the pelvis may sink so that its standing feet reach the floor (see plant_feet)
     reach: float = 0.97  # of the leg's length: the farthest from its hip a planted ankle is held
     # A motion's deep vertices come all the way out (what that lifts off its support the settle lowers again);
     # an anchor's keep the margin, as nothing settles it after. Twice the anchors' step: an upper arm pressed
@@ -511,6 +514,24 @@ def _swing_limit(trans: np.ndarray, fps: float, cfg: PostOptConfig) -> np.ndarra
     return np.maximum(cfg.foot_swing * pelvis, cfg.foot_speed / fps)
 
 
+def _reaching_drop(feet: list[_Foot], joints: np.ndarray, ankle_floor: float, cfg: PostOptConfig) -> np.ndarray:
+    """(N,) m the pelvis sinks so that each standing foot's ankle, pinned on the floor, is within the leg's reach
+    of its hip: between two steps a person's pelvis is at its lowest and both legs reach the floor. Held at
+    reach, the leading foot hovered 5-7 cm up as it landed while the trailing one rolled off its ball, and
+    the body was in the air (office seed 0, frames 150-155). Smooth, at most cfg.drop_max; a foot the hip has
+    walked on from still rolls onto its ball (_rolled) for what is left. The caller lets it sink only while the
+    body walks: standing still, its straight legs are past the reach, and a pelvis sunk there (and back at the
+    anchor) kept sits from coming to rest before the motion ended."""
+    need = np.zeros(len(joints))
+    for foot in feet:
+        leg, hip = foot.leg, joints[:, foot.leg.hip]
+        reach = cfg.reach * (np.linalg.norm(leg.thigh) + np.linalg.norm(leg.shin))
+        level = np.linalg.norm(foot.a_pin - hip[:, :2], axis=1)
+        want = hip[:, 2] - ankle_floor - np.sqrt(np.maximum(reach ** 2 - level ** 2, 0.0))
+        need = np.maximum(need, foot.a_w * np.clip(want, 0.0, cfg.drop_max))
+    return gaussian_filter1d(maximum_filter1d(need, 2 * cfg.ease + 1), cfg.ease / 2)
+
+
 def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
     """Pin each foot while it is in stance and re-solve its leg."""
     skel = anny_body().skeleton(motion.phenotype)
@@ -541,6 +562,9 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
     # The end frames are the anchors: their legs stay as they are, and the change eases in from them.
     hold = np.maximum(_fade(len(trans), cfg.ease), _fade(len(trans), cfg.ease)[::-1])
     fastest = _swing_limit(trans, motion.fps, cfg)
+    drop = _reaching_drop(feet, joints, ankle_floor, cfg) * walking_weight(trans, motion.fps) * (1 - hold)
+    trans = trans - drop[:, None] * [0.0, 0.0, 1.0]
+    joints = joints - drop[:, None, None] * [0.0, 0.0, 1.0]
     for side, foot, other in (("left", feet[0], feet[1]), ("right", feet[1], feet[0])):
         leg, ankle, toe = foot.leg, foot.ankle, foot.toe
         toe_floor = ankle_floor + (skel.offsets.double().numpy()[leg.foot][1])

@@ -422,12 +422,41 @@ def test_a_foot_the_hip_walks_on_from_rolls_onto_its_ball():
     glide.contacts[30:, [1, 3]] = 1.0  # ...then the right foot
     skeleton = anny_body().skeleton()
     grounded = dict(zip(FOOT_JOINTS, grounded_heights(skeleton, anny_body().standing_pelvis_height())))
-    j = joints_of(plant_feet(glide, PostOptConfig(contact_drift=5.0)), skeleton)
+    # The pelvis not let sink: what a sinking pelvis leaves out of reach rolls the same way
+    j = joints_of(plant_feet(glide, PostOptConfig(contact_drift=5.0, drop_max=0.0)), skeleton)
     leg = Leg.of(skeleton, "left")
     ball, ankle = j[11:30, leg.foot], j[11:30, leg.ankle]  # the pin eases in over the stance's first frame
     assert np.linalg.norm(ball[:, :2] - ball[0, :2], axis=1).max() < 0.01, "the ball slid"
     assert np.abs(ball[:, 2] - grounded["left_foot"]).max() < 0.01, "the ball left the floor"
     assert ankle[-1, 2] - grounded["left_ankle"] > 0.025, "the heel stayed down"
+
+
+def test_between_steps_the_pelvis_sinks_so_the_standing_foot_reaches_the_floor():
+    """office seed 0, frames 150-155: held at the leg's reach, the landing foot hovered 5-7 cm up while the
+    trailing one rolled off its ball, and the body was in the air. Here the foot a body walks over at 1 m/s
+    lands flat and stays flat; the pelvis sinks smoothly, never more than drop_max, the ends as they were."""
+    from core.data.legik import Leg
+    from core.metrics.physical import FOOT_JOINTS, grounded_heights
+    from core.motion.postopt import plant_feet
+
+    glide, _, _ = _standing(np.zeros(FRAMES), "walk")
+    glide.trans[:, 0] = np.arange(FRAMES) * 1.0 / 30
+    glide.trans[:, 2] -= 0.05
+    glide.contacts = np.zeros((FRAMES, 4))
+    glide.contacts[10:30, [0, 2]] = 1.0
+    glide.contacts[30:, [1, 3]] = 1.0
+    skeleton = anny_body().skeleton()
+    grounded = dict(zip(FOOT_JOINTS, grounded_heights(skeleton, anny_body().standing_pelvis_height())))
+    leg = Leg.of(skeleton, "left")
+    cfg = PostOptConfig(contact_drift=5.0)
+    held = joints_of(plant_feet(glide, replace(cfg, drop_max=0.0)), skeleton)
+    assert held[10:30, leg.ankle, 2].max() - grounded["left_ankle"] > 0.03  # the heel lands and leaves in the air
+    out = plant_feet(glide, cfg)
+    ankle = joints_of(out, skeleton)[10:30, leg.ankle, 2] - grounded["left_ankle"]
+    assert np.abs(ankle).max() < 0.01, f"the heel {100 * np.abs(ankle).max():.1f} cm off the floor"
+    drop = glide.trans[:, 2] - out.trans[:, 2]
+    assert drop.max() <= cfg.drop_max + 1e-6 and drop.min() >= -1e-6 and drop[0] == drop[-1] == 0
+    assert np.abs(np.diff(drop)).max() * 30 < 0.5  # m/s: it sinks and rises at a walk's pace
 
 
 def test_a_foot_the_network_points_toes_down_stands_on_the_floor_not_in_it():
