@@ -610,11 +610,11 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         knee = joints[:, leg.knee] - joints[:, leg.hip] + KNEE_FRONT * front
         knee -= np.sum(knee * line, axis=1, keepdims=True) * line  # off the hip-ankle line
         solved = leg_ik(leg, rot[:, 0], trans, target, g_ankle, knee, keep=(rot[:, leg.hip], rot[:, leg.knee]))
-        # The anchors' legs exactly as they are: the knee's lean to the front gives them back only nearly.
         # A rolling foot bends at its ball: the toes stay as they were, and never go into the floor.
         tip, tip_floor = anny_body().toe_tip(side, motion.phenotype)
         toes = _kept_above(target + g_ankle @ leg.toe, unrolled @ rot[:, leg.foot], tip, tip_floor)
         toes = np.swapaxes(g_ankle, -1, -2) @ toes
+        # The anchors' legs exactly as they are: the knee's lean to the front gives them back only nearly.
         for joint, r in zip((leg.hip, leg.knee, leg.ankle, leg.foot), (*solved, toes)):
             rot[:, joint] = _turned_towards(r, rot[:, joint], hold)
     rotations = matrix_to_axis_angle(torch.from_numpy(rot)).numpy()
