@@ -77,6 +77,14 @@ def _anny_model(topology: str):
     return model
 
 
+def _upright_tpose(pelvis_height: float = 0.0) -> Pose:
+    """One frame of the T-pose standing upright in the world (Z up), its pelvis at `pelvis_height`."""
+    tpose = Pose(torch.zeros(1, 3), torch.eye(3).repeat(1, NUM_JOINTS, 1, 1))
+    tpose.rotations[0, 0] = SMPL_TO_WORLD
+    tpose.trans[0, 2] = pelvis_height
+    return tpose
+
+
 def _minimal_rotation(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Smallest rotation taking unit vector a onto unit vector b (both (3,), not opposite)."""
     v, c = torch.linalg.cross(a, b), torch.dot(a, b)
@@ -194,8 +202,7 @@ class AnnyBody:
         """Rest offsets from Anny's own bone heads in the T-pose (so FK matches the mesh)."""
         from core.body.skeleton import PARENTS
 
-        tpose = Pose(torch.zeros(1, 3), torch.eye(3).repeat(1, NUM_JOINTS, 1, 1))
-        tpose.rotations[0, 0] = SMPL_TO_WORLD  # upright, so T-pose offsets come out in SMPL axes via C^T
+        tpose = _upright_tpose()  # so T-pose offsets come out in SMPL axes via C^T
         with torch.no_grad():
             out = _anny_model("anny")(self.anny_pose(tpose, phenotype), phenotype_kwargs=phenotype.as_dict())
         heads = out["bone_poses"][0, :, :3, 3]
@@ -209,9 +216,7 @@ class AnnyBody:
     def toe_tip(self, side: str, phenotype: Phenotype = Phenotype()) -> tuple[np.ndarray, float]:
         """The tip of one foot's toes (its foremost vertex): (3,) its offset from the ball (`side`_foot)
         joint in SMPL axes, the frame that joint turns, and its height over the floor standing flat."""
-        tpose = Pose(torch.zeros(1, 3), torch.eye(3).repeat(1, NUM_JOINTS, 1, 1))
-        tpose.rotations[0, 0] = SMPL_TO_WORLD
-        tpose.trans[0, 2] = self.standing_pelvis_height(phenotype)
+        tpose = _upright_tpose(self.standing_pelvis_height(phenotype))
         with torch.no_grad():
             out = self.forward(tpose, phenotype, topology="scoring")
         v, j = out.vertices[0].double().numpy(), out.joints[0].double().numpy()
@@ -223,8 +228,7 @@ class AnnyBody:
 
     @functools.lru_cache(maxsize=16)
     def standing_pelvis_height(self, phenotype: Phenotype = Phenotype()) -> float:
-        tpose = Pose(torch.zeros(1, 3), torch.eye(3).repeat(1, NUM_JOINTS, 1, 1))
-        tpose.rotations[0, 0] = SMPL_TO_WORLD
+        tpose = _upright_tpose()
         with torch.no_grad():
             lowest = self.forward(tpose, phenotype).vertices[0, :, 2].min().item()
         log.info("Anny %s: pelvis at %.3f m puts the soles on the floor", astuple(phenotype), -lowest)

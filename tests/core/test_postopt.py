@@ -405,23 +405,33 @@ def test_a_walk_the_network_lifts_both_feet_in_keeps_the_last_foot_down_until_th
     assert np.array_equal(one_foot_down(np.zeros((5, 4))), np.zeros((5, 4)))  # a body on a bed stays up
 
 
-
-def test_a_foot_the_hip_walks_on_from_rolls_onto_its_ball():
-    """Of the walking frames without a planted foot (seeds 0-3), 85 % wanted a stance leg longer than the leg:
-    the foot, held flat, slid after the hip. Here a body walks on at 1 m/s with its left foot down for two
-    thirds of a second: the heel lifts and the ball stays where it stood, on the floor."""
-    from core.data.legik import Leg
+def _grounded() -> dict[str, float]:
+    """Each foot joint's height standing flat on the floor (the default body)."""
     from core.metrics.physical import FOOT_JOINTS, grounded_heights
-    from core.motion.postopt import plant_feet
 
+    return dict(zip(FOOT_JOINTS, grounded_heights(anny_body().skeleton(), anny_body().standing_pelvis_height())))
+
+
+def _walking_over_the_left_foot() -> Motion:
+    """A body gliding on at 1 m/s, legs still, its left foot "down" for frames 10-29, then its right."""
     glide, _, _ = _standing(np.zeros(FRAMES), "walk")
     glide.trans[:, 0] = np.arange(FRAMES) * 1.0 / 30
     glide.trans[:, 2] -= 0.05
     glide.contacts = np.zeros((FRAMES, 4))
     glide.contacts[10:30, [0, 2]] = 1.0  # the left ankle and ball...
     glide.contacts[30:, [1, 3]] = 1.0  # ...then the right foot
-    skeleton = anny_body().skeleton()
-    grounded = dict(zip(FOOT_JOINTS, grounded_heights(skeleton, anny_body().standing_pelvis_height())))
+    return glide
+
+
+def test_a_foot_the_hip_walks_on_from_rolls_onto_its_ball():
+    """Of the walking frames without a planted foot (seeds 0-3), 85 % wanted a stance leg longer than the leg:
+    the foot, held flat, slid after the hip. Here a body walks on at 1 m/s with its left foot down for two
+    thirds of a second: the heel lifts and the ball stays where it stood, on the floor."""
+    from core.data.legik import Leg
+    from core.motion.postopt import plant_feet
+
+    glide = _walking_over_the_left_foot()
+    skeleton, grounded = anny_body().skeleton(), _grounded()
     # The pelvis not let sink: what a sinking pelvis leaves out of reach rolls the same way
     j = joints_of(plant_feet(glide, PostOptConfig(contact_drift=5.0, drop_max=0.0)), skeleton)
     leg = Leg.of(skeleton, "left")
@@ -436,17 +446,10 @@ def test_between_steps_the_pelvis_sinks_so_the_standing_foot_reaches_the_floor()
     trailing one rolled off its ball, and the body was in the air. Here the foot a body walks over at 1 m/s
     lands flat and stays flat; the pelvis sinks smoothly, never more than drop_max, the ends as they were."""
     from core.data.legik import Leg
-    from core.metrics.physical import FOOT_JOINTS, grounded_heights
     from core.motion.postopt import plant_feet
 
-    glide, _, _ = _standing(np.zeros(FRAMES), "walk")
-    glide.trans[:, 0] = np.arange(FRAMES) * 1.0 / 30
-    glide.trans[:, 2] -= 0.05
-    glide.contacts = np.zeros((FRAMES, 4))
-    glide.contacts[10:30, [0, 2]] = 1.0
-    glide.contacts[30:, [1, 3]] = 1.0
-    skeleton = anny_body().skeleton()
-    grounded = dict(zip(FOOT_JOINTS, grounded_heights(skeleton, anny_body().standing_pelvis_height())))
+    glide = _walking_over_the_left_foot()
+    skeleton, grounded = anny_body().skeleton(), _grounded()
     leg = Leg.of(skeleton, "left")
     cfg = PostOptConfig(contact_drift=5.0)
     held = joints_of(plant_feet(glide, replace(cfg, drop_max=0.0)), skeleton)
@@ -463,7 +466,6 @@ def test_a_foot_the_network_points_toes_down_stands_on_the_floor_not_in_it():
     """The network points a foot it stands on toes down as often as not: with its ankle on the floor, the ball
     went 3-6 cm into it (the push-out and bend-out then took the foot off its pin). The foot pitches up."""
     from core.data.legik import Leg
-    from core.metrics.physical import FOOT_JOINTS, grounded_heights
     from core.motion.postopt import plant_feet
 
     m, _, _ = _standing(np.zeros(FRAMES), "walk")
@@ -471,8 +473,7 @@ def test_a_foot_the_network_points_toes_down_stands_on_the_floor_not_in_it():
     leg = Leg.of(anny_body().skeleton(), "left")
     m.rotations[:, leg.ankle] = [0.5, 0.0, 0.0]  # 29 degrees about the ankle's x axis: toes down
     m.contacts = np.ones((FRAMES, 4))
-    skeleton = anny_body().skeleton()
-    grounded = dict(zip(FOOT_JOINTS, grounded_heights(skeleton, anny_body().standing_pelvis_height())))
+    skeleton, grounded = anny_body().skeleton(), _grounded()
     assert joints_of(m, skeleton)[:, leg.foot, 2].min() < grounded["left_foot"] - 0.02  # the ball under the floor
     out = plant_feet(m, PostOptConfig())
     with torch.no_grad():
