@@ -32,8 +32,9 @@ SDF = Callable[[torch.Tensor], torch.Tensor]
 LIMBS = ("neck", "head") + tuple(f"{side}_{j}" for side in ("left", "right")
                                  for j in ("hip", "knee", "ankle", "foot", "collar", "shoulder", "elbow", "wrist"))
 FEET = ("left_ankle", "right_ankle", "left_foot", "right_foot")
-# The joints whose added speed the bend pays for: the arms and the head. A leg whipped off a bed by the
-# network must be bent out as fast as it went in, or its foot stays 9 cm under the floor.
+# The joints whose added speed the bend pays for beyond free_speed: the arms and the head. A leg the network
+# swings into something must be bent out as fast as it went in, or its foot stays in; it pays only beyond
+# top_speed.
 UPPER = [INDEX[j] for j in LIMBS if not j.endswith(("hip", "knee", "ankle", "foot"))]
 
 
@@ -53,6 +54,9 @@ class ClearanceConfig:
     # per frame beyond: an arm in a wall walked past for a few frames would otherwise swing out and back in at
     # pop speed.
     free_speed: float = 1.5
+    # ...and may make no limb joint faster than this (m/s) where it was slower, at the same cost: bent out of a
+    # bed's side, a walker's wrist already swinging at 3 m/s went 16-17 cm a frame, a pop.
+    top_speed: float = 4.0
     speed: float = 0.0
     pin: float = 1e3  # per m^2 a standing foot joint moves
     pin_reach: float = 0.06  # m: a foot joint this close to the scene, and no deeper in it than `trigger`, stands on it
@@ -105,17 +109,18 @@ def clear_limbs(trans: np.ndarray, rotations: np.ndarray, phenotype: Phenotype, 
     for run in range(1, count + 1):
         frames = np.flatnonzero(runs == run)
         out[frames] = _bend(t[frames], base[frames], frames, len(trans), phenotype, sdf,
-                            torch.from_numpy(standing[frames])[:, None], cfg, cfg.free_speed / fps).numpy()
+                            torch.from_numpy(standing[frames])[:, None], cfg, fps).numpy()
     return out
 
 
 def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: int, phenotype: Phenotype,
-          sdf: SDF, on_floor: torch.Tensor, cfg: ClearanceConfig, free_step: float) -> torch.Tensor:
+          sdf: SDF, on_floor: torch.Tensor, cfg: ClearanceConfig, fps: float) -> torch.Tensor:
     """(W, 22, 3, 3) the W `frames` (of `total`) posed by trans, base with their LIMBS bent out."""
     limbs, feet = torch.tensor([INDEX[j] for j in LIMBS]), [INDEX[j] for j in FEET]
     with torch.no_grad():
         v0, joints0 = _vertices(trans, base, phenotype)
         feet0, upper0 = joints0[:, feet], joints0[:, UPPER]
+        top_step = (joints0[:, limbs].diff(dim=0).norm(dim=-1)).clamp(min=cfg.top_speed / fps)
         # A foot deep inside something stands on nothing: held there, feet swung through a mattress stayed in it.
         clear = sdf(feet0)
         pinned = ((clear < cfg.pin_reach) & (clear > -cfg.trigger)).float()[..., None]
@@ -152,9 +157,15 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
         # Frames outside the window have no residual: the bend eases in from and out to them.
         full = torch.zeros(total, len(LIMBS), 3).index_put((torch.from_numpy(frames),), residual)
         accel = full[2:] - 2 * full[1:-1] + full[:-2]
-        added = torch.relu((joints[:, UPPER] - upper0).diff(dim=0).norm(dim=-1) - free_step)
+        # The frames either side of the window are not bent: what the bend adds eases in from nothing there (an
+        # arm bent out of a mattress on the frame after a fixed anchor's swung its wrist 20 cm from it).
+        moved = joints[:, UPPER] - upper0
+        rest = torch.zeros_like(moved[:1])
+        moved = torch.cat([rest] * int(frames[0] > 0) + [moved] + [rest] * int(frames[-1] < total - 1))
+        added = torch.relu(moved.diff(dim=0).norm(dim=-1) - cfg.free_speed / fps).square().sum()
+        added = added + torch.relu(joints[:, limbs].diff(dim=0).norm(dim=-1) - top_step).square().sum()
         loss = (cfg.depth * inside.square().sum() + cfg.rest * residual.square().sum()
-                + cfg.smooth * accel.square().sum() + cfg.speed * added.square().sum()
+                + cfg.smooth * accel.square().sum() + cfg.speed * added
                 + cfg.pin * (pinned * (joints[:, feet] - feet0).square()).sum())
         opt.zero_grad()
         loss.backward()

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+from scipy.spatial.transform import Rotation
 
 from core.body.skeleton import INDEX, Skeleton, standing_root
 
@@ -116,6 +117,52 @@ def leg_ik(leg: Leg, root: np.ndarray, trans: np.ndarray, ankle: np.ndarray, foo
     g_knee = g_hip @ r_knee
     r_ankle = np.swapaxes(g_knee, -1, -2) @ foot
     return r_hip, r_knee, r_ankle
+
+
+KNEE_FRONT = 0.05  # m towards the pelvis's front added to the knee's offset from the hip-ankle line (see knee_bend)
+
+
+def knee_bend(joints: np.ndarray, leg: Leg, front: np.ndarray) -> np.ndarray:
+    """(N, 3) the way a re-solved knee bends: as it did (a leg whose target stays put comes back as it was),
+    a nearly straight one towards the pelvis's `front` (N, 3), and never by a switch between the two: a
+    knee a centimetre off the hip-ankle line bent along that centimetre's direction, sideways as often as
+    not, and jumped 15-20 cm in a frame when the next frame's went the other way. joints: (N, 22, 3)."""
+    line = _unit(joints[:, leg.ankle] - joints[:, leg.hip])
+    knee = joints[:, leg.knee] - joints[:, leg.hip] + KNEE_FRONT * front
+    return knee - np.sum(knee * line, axis=1, keepdims=True) * line  # off the hip-ankle line
+
+
+def turn_towards(g: np.ndarray, local: np.ndarray, goal: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """Rotate frames g (N, 3, 3) so g @ local points along goal (N, 3), by `weight` (N,) of the way."""
+    a = g @ local
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b = goal / np.maximum(np.linalg.norm(goal, axis=1, keepdims=True), 1e-9)
+    axis = np.cross(a, b)
+    sin = np.linalg.norm(axis, axis=1)
+    angle = np.arctan2(sin, np.sum(a * b, axis=1)) * weight
+    rotvec = axis / np.maximum(sin, 1e-9)[:, None] * angle[:, None]
+    return Rotation.from_rotvec(rotvec).as_matrix() @ g
+
+
+def kept_above(origin: np.ndarray, g: np.ndarray, offset: np.ndarray, floor: float | np.ndarray
+               ) -> np.ndarray:
+    """Joint rotations g (N, 3, 3), each pitched up just enough to keep the point `offset` away from the
+    joint (at the (N, 3) `origin`) at height `floor` (a number or (N,)) or above: a foot's ball over its
+    ankle, its toes' tip over its ball. The network points a foot it stands on toes down as often as not, and with the ankle on
+    the floor its ball went 3-6 cm into it, which the push-out and bend-out then took out by lifting the
+    body and bending the leg, off its pin."""
+    point = g @ offset
+    length = float(np.linalg.norm(offset))
+    floor = np.broadcast_to(np.asarray(floor, np.float64), origin[:, 2].shape)
+    low = point[:, 2] < floor - origin[:, 2]
+    if not low.any():
+        return g
+    z = np.clip(floor[low] - origin[low, 2], -length, length)
+    flat = point[low, :2] / np.maximum(np.linalg.norm(point[low, :2], axis=1, keepdims=True), 1e-9)
+    goal = np.column_stack([flat * np.sqrt(length ** 2 - z ** 2)[:, None], z])
+    out = g.copy()
+    out[low] = turn_towards(g[low], offset, goal, np.ones(int(low.sum())))
+    return out
 
 
 def flat_ankle_height(skeleton: Skeleton, pelvis_height: float) -> float:

@@ -20,6 +20,8 @@ and a hand or knee may graze furniture. In order:
    toes pitched up as far as that takes); the pelvis sinks a little where a standing foot would be out of the
    leg's reach, and a foot the hip has walked on from rolls onto its ball, heel up, as a person's does pushing
    off. The end frames (the anchors) keep their legs, and the change eases in from them.
+   A foot over furniture stands on its top rather than in it, and steps off its edge (core.motion.lift_feet):
+   getting up from a bed, the network sweeps the legs down through the mattress.
    After planting, a second push-out (the same, from the planted pose) takes out what the re-solved
    legs put into the scene.
 3. anchor match: the differences to the anchors' poses at the first and last frames are faded in
@@ -48,18 +50,19 @@ from scipy.spatial.transform import Rotation
 from core.body.anny_body import anny_body
 from core.body.clearance import ClearanceConfig, back_towards_body, clear_limbs, sdf_gradient
 from core.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
-from core.data.legik import Leg, flat_ankle_height, leg_ik
+from core.data.legik import Leg, flat_ankle_height, kept_above, knee_bend, leg_ik, turn_towards
 from core.data.motion import Motion
 from core.metrics.physical import CONTACT_TOLERANCE, FOOT_JOINTS
 from core.motion.calm_arms import calm_arms
 from core.motion.encoding import PoseAnchor
 from core.motion.heading import walking_weight
+from core.motion.lift_feet import LiftConfig, lift_feet
+from core.motion.limits import lipschitz_below, rate_limited
 from core.polyline import nearest_on_polyline
 from core.runs import true_runs
 from core.scene.sdf_grid import Field
 
 PUSH_EVERY = 2  # every 2nd trunk and leg vertex of the scoring mesh (~430) finds what the body is inside of
-KNEE_FRONT = 0.05  # m towards the pelvis's front added to the knee's offset from the hip-ankle line (see plant_feet)
 BAND = 12  # diagonals of the push-out's system: 3 coordinates x frames up to 3 apart (the jerk term)
 FURNITURE_PROBE = (0.15, 0.3, 0.45)  # m above the floor: inside something here, the pelvis is over furniture
 
@@ -113,6 +116,7 @@ class PostOptConfig:
     # bend from under 2 cm deep: a foot brushing a bed's side 2-2.5 cm deep was left in it. Ten times the
     # anchors' smoothness: an arm bent out of furniture the body walks past swung its wrist 20 cm a frame, and
     # still 15-24 cm a frame past a sofa's end, until what the bend adds to an arm's speed cost beyond 1.5 m/s.
+    lift: LiftConfig = LiftConfig()  # feet over furniture raised onto its top (core.motion.lift_feet)
     limbs: ClearanceConfig = ClearanceConfig(trigger=0.018, margin=0.0, lr=0.04, smooth=2000.0, speed=1e6)
     # The network flings a hand at up to 7 m/s now and then; an arm faster than this (m/s at the elbow or wrist)
     # is eased towards its average over arm_smooth frames (core.motion.calm_arms).
@@ -274,7 +278,7 @@ def push_out(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
             break
     # The offset moves the pelvis no faster than push_speed: followed frame by frame, it threw a body getting up
     # off a bed (every teleport of the quality sweep was the push-out's; the networks' own motions had none).
-    d = _rate_limited(best[1], np.full(n - 1, cfg.push_speed / motion.fps))
+    d = rate_limited(best[1], np.full(n - 1, cfg.push_speed / motion.fps))
     return replace(motion, trans=motion.trans + d)
 
 
@@ -339,18 +343,6 @@ def _pins(low: np.ndarray, at: np.ndarray, cfg: PostOptConfig) -> tuple[np.ndarr
 def _speed(points: np.ndarray) -> np.ndarray:
     """Horizontal distance per frame (central differences)."""
     return np.linalg.norm(np.gradient(points[:, :2], axis=0), axis=1)
-
-
-def _turn_towards(g: np.ndarray, local: np.ndarray, goal: np.ndarray, weight: np.ndarray) -> np.ndarray:
-    """Rotate frames g (N, 3, 3) so g @ local points along goal (N, 3), by `weight` (N,) of the way."""
-    a = g @ local
-    a /= np.linalg.norm(a, axis=1, keepdims=True)
-    b = goal / np.maximum(np.linalg.norm(goal, axis=1, keepdims=True), 1e-9)
-    axis = np.cross(a, b)
-    sin = np.linalg.norm(axis, axis=1)
-    angle = np.arctan2(sin, np.sum(a * b, axis=1)) * weight
-    rotvec = axis / np.maximum(sin, 1e-9)[:, None] * angle[:, None]
-    return Rotation.from_rotvec(rotvec).as_matrix() @ g
 
 
 @dataclass
@@ -442,25 +434,6 @@ def _within_reach(target: np.ndarray, hip: np.ndarray, reach: float) -> np.ndarr
     return hip + off * np.minimum(1.0, reach / np.maximum(dist, 1e-9))
 
 
-def _kept_above(origin: np.ndarray, g: np.ndarray, offset: np.ndarray, floor: float) -> np.ndarray:
-    """Joint rotations g (N, 3, 3), each pitched up just enough to keep the point `offset` away from the
-    joint (at the (N, 3) `origin`) at height `floor` or above: a foot's ball over its ankle, its toes' tip
-    over its ball. The network points a foot it stands on toes down as often as not, and with the ankle on
-    the floor its ball went 3-6 cm into it, which the push-out and bend-out then took out by lifting the
-    body and bending the leg, off its pin."""
-    point = g @ offset
-    length = float(np.linalg.norm(offset))
-    low = point[:, 2] < floor - origin[:, 2]
-    if not low.any():
-        return g
-    z = np.clip(floor - origin[low, 2], -length, length)
-    flat = point[low, :2] / np.maximum(np.linalg.norm(point[low, :2], axis=1, keepdims=True), 1e-9)
-    goal = np.column_stack([flat * np.sqrt(length ** 2 - z ** 2)[:, None], z])
-    out = g.copy()
-    out[low] = _turn_towards(g[low], offset, goal, np.ones(int(low.sum())))
-    return out
-
-
 def _rolled(ankle: np.ndarray, g_ankle: np.ndarray, hip: np.ndarray, toe: np.ndarray, reach: float,
             stands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Ankle targets (N, 3) no farther than `reach` from the (N, 3) hips, and the ankles' rotations (N, 3, 3).
@@ -488,23 +461,8 @@ def _rolled(ankle: np.ndarray, g_ankle: np.ndarray, hip: np.ndarray, toe: np.nda
     w = stands[rolls, None]
     out, g = slid.copy(), g_ankle.copy()
     out[rolls] = w * rolled + (1 - w) * slid[rolls]
-    g[rolls] = _turn_towards(g_ankle[rolls], toe, ball[rolls] - out[rolls], np.ones(int(rolls.sum())))
+    g[rolls] = turn_towards(g_ankle[rolls], toe, ball[rolls] - out[rolls], np.ones(int(rolls.sum())))
     return out, g
-
-
-def _rate_limited(x: np.ndarray, limit: np.ndarray) -> np.ndarray:
-    """x (N, D) with no step from a frame to the next longer than limit (N-1,): a forward pass, then a
-    backward one from x's last frame over its result, which leaves every step within the limit."""
-    y = x.copy()
-    for t in range(1, len(y)):
-        d = x[t] - y[t - 1]
-        y[t] = y[t - 1] + d * min(1.0, limit[t - 1] / max(float(np.linalg.norm(d)), 1e-12))
-    z = y.copy()
-    z[-1] = x[-1]
-    for t in range(len(z) - 2, -1, -1):
-        d = y[t] - z[t + 1]
-        z[t] = z[t + 1] + d * min(1.0, limit[t] / max(float(np.linalg.norm(d)), 1e-12))
-    return z
 
 
 def _swing_limit(trans: np.ndarray, fps: float, cfg: PostOptConfig) -> np.ndarray:
@@ -590,29 +548,22 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         target[:, 2] += np.convolve(swing, np.ones(5) / 5, mode="same")
         # A flat foot (both down) turns so its toe points at the toe's pin, keeping both joints still.
         toe_goal = np.concatenate([foot.t_pin, toe[:, 2:] + foot.t_w[:, None] * (toe_floor - toe[:, 2:])], 1)
-        g_ankle = _turn_towards(foot.g_ankle, leg.toe, toe_goal - target, foot.a_w * foot.t_w * (1 - hold))
+        g_ankle = turn_towards(foot.g_ankle, leg.toe, toe_goal - target, foot.a_w * foot.t_w * (1 - hold))
         length = np.linalg.norm(leg.thigh) + np.linalg.norm(leg.shin)
-        g_ankle = _kept_above(target, g_ankle, leg.toe, toe_floor)
+        g_ankle = kept_above(target, g_ankle, leg.toe, toe_floor)
         unrolled = g_ankle
         target, g_ankle = _rolled(target, unrolled, joints[:, leg.hip], leg.toe, cfg.reach * length, foot.stands)
         target += hold[:, None] * (ankle - target)
-        target = _rate_limited(target, np.maximum(np.linalg.norm(np.diff(ankle, axis=0), axis=1), fastest))
+        target = rate_limited(target, np.maximum(np.linalg.norm(np.diff(ankle, axis=0), axis=1), fastest))
         # The ball too: pitching the foot (onto its ball, or up off the floor) must not flick it faster.
-        ball = _rate_limited(target + g_ankle @ leg.toe, np.maximum(np.linalg.norm(np.diff(toe, axis=0), axis=1),
+        ball = rate_limited(target + g_ankle @ leg.toe, np.maximum(np.linalg.norm(np.diff(toe, axis=0), axis=1),
                                                                     fastest))
-        g_ankle = _turn_towards(g_ankle, leg.toe, ball - target, np.ones(len(target)))
-        # The knee bends the way it did (a leg whose target stays put comes back as it was), a nearly
-        # straight one towards the pelvis's front, and never by a switch between the two: a knee a centimetre
-        # off the line bent along that centimetre's direction, sideways as often as not, and jumped 15-20 cm
-        # in a frame when the next frame's went the other way.
-        line = joints[:, leg.ankle] - joints[:, leg.hip]
-        line /= np.maximum(np.linalg.norm(line, axis=1, keepdims=True), 1e-9)
-        knee = joints[:, leg.knee] - joints[:, leg.hip] + KNEE_FRONT * front
-        knee -= np.sum(knee * line, axis=1, keepdims=True) * line  # off the hip-ankle line
-        solved = leg_ik(leg, rot[:, 0], trans, target, g_ankle, knee, keep=(rot[:, leg.hip], rot[:, leg.knee]))
+        g_ankle = turn_towards(g_ankle, leg.toe, ball - target, np.ones(len(target)))
+        solved = leg_ik(leg, rot[:, 0], trans, target, g_ankle, knee_bend(joints, leg, front),
+                        keep=(rot[:, leg.hip], rot[:, leg.knee]))
         # A rolling foot bends at its ball: the toes stay as they were, and never go into the floor.
         tip, tip_floor = anny_body().toe_tip(side, motion.phenotype)
-        toes = _kept_above(target + g_ankle @ leg.toe, unrolled @ rot[:, leg.foot], tip, tip_floor)
+        toes = kept_above(target + g_ankle @ leg.toe, unrolled @ rot[:, leg.foot], tip, tip_floor)
         toes = np.swapaxes(g_ankle, -1, -2) @ toes
         # The anchors' legs exactly as they are: the knee's lean to the front gives them back only nearly.
         for joint, r in zip((leg.hip, leg.knee, leg.ankle, leg.foot), (*solved, toes)):
@@ -624,13 +575,16 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
 def postoptimise(motion: Motion, sdf: Field | None, start: PoseAnchor | None, end: PoseAnchor | None,
                  cfg: PostOptConfig = PostOptConfig(), path: np.ndarray | None = None) -> Motion:
     """The clean-up in order: the path corridor (when the planned path is given), push-out (when an
-    SDF is given), foot planting, exact ends, calmed arms, bend-out and settle (with an SDF)."""
+    SDF is given), foot planting, feet onto the furniture they are over (with an SDF), exact ends, calmed
+    arms, bend-out and settle (with an SDF)."""
     out = match_ends(motion, start, end, cfg.blend)
     if path is not None:
         out = keep_to_path(out, path, sdf, cfg)
     if sdf is not None:
         out = push_out(out, sdf, cfg)
     out = plant_feet(out, cfg)
+    if sdf is not None:
+        out = lift_feet(out, sdf, cfg.lift)
     if sdf is not None and cfg.repush:
         out = push_out(out, sdf, cfg)
     out = calm_arms(match_ends(out, start, end, cfg.final_blend), cfg.arm_speed, cfg.arm_smooth)
@@ -670,18 +624,8 @@ def settle(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
     # Frame by frame, the drops above lowered a body 10 cm in one frame (a teleport, and a fall where it got
     # up): the drop changes no faster than settle_speed, and is never more than wanted. At the push-out's
     # 0.5 m/s a frame floating 3 cm between touching ones could not come down.
-    lowered = _lipschitz_below(motion.trans[:, 2] - trans[:, 2], cfg.settle_speed / motion.fps)
+    lowered = lipschitz_below(motion.trans[:, 2] - trans[:, 2], cfg.settle_speed / motion.fps)
     return replace(motion, trans=np.column_stack([motion.trans[:, :2], motion.trans[:, 2] - lowered]))
-
-
-def _lipschitz_below(x: np.ndarray, step: float) -> np.ndarray:
-    """The largest (N,) sequence no greater than x anywhere whose frame-to-frame change is at most step."""
-    y = x.copy()
-    for t in range(1, len(y)):
-        y[t] = min(y[t], y[t - 1] + step)
-    for t in range(len(y) - 2, -1, -1):
-        y[t] = min(y[t], y[t + 1] + step)
-    return y
 
 
 def bend_out(motion: Motion, sdf: Field, fix_first: bool, fix_last: bool, cfg: PostOptConfig) -> Motion:

@@ -155,6 +155,23 @@ def test_an_arm_bent_out_of_a_wall_walked_past_briskly_does_not_whip(wall, floor
     assert added.max() * 30 < 2.0, f"the bend moves a joint {added.max() * 30:.1f} m/s faster than the walk does"
 
 
+def test_an_arm_in_a_wall_at_a_fixed_anchor_eases_out_of_it(wall):
+    """The anchor frame keeps its arm where it is, in the wall: the bend eases out from it rather than take
+    the arm out on the next frame (a wrist in a mattress at a get-up's first frame swung 20 cm from it)."""
+    from core.motion.postopt import bend_out
+
+    m, _, _ = _standing(np.zeros(FRAMES), "walk")
+    trans = m.trans.copy()
+    trans[:, 0] = np.linspace(0.3, 0.9, FRAMES)  # the arm starts in the wall and walks out of it
+    m = replace(m, trans=trans)
+    assert scene_fit(m, wall, step=1).clearance[0] < -0.05
+    out = bend_out(m, wall, True, False, PostOptConfig())
+    skel = anny_body().skeleton()
+    added = np.linalg.norm(np.diff(joints_of(out, skel) - joints_of(m, skel), axis=0), axis=-1)
+    assert np.allclose(out.rotations[0], m.rotations[0])
+    assert added[0].max() * 30 < 2.0, f"the bend takes a joint {added[0].max() * 100:.0f} cm from the anchor's frame"
+
+
 def _boxes(*boxes: tuple[tuple[float, float, float], tuple[float, float, float]]) -> SDFGrid:
     """The floor and axis-aligned boxes (lo, hi corners), 4 cm voxels."""
     lo = np.array([-1.0, -1.2, -0.5])
@@ -317,12 +334,12 @@ def test_a_body_gliding_on_both_feet_is_never_let_go_of_both():
     assert walk.planted_share >= 0.65 and walk.step_length > 0.1, walk
 
 
-def test_feet_the_network_swings_through_a_bed_are_bent_out_of_it():
+def test_feet_the_network_swings_through_a_bed_stand_on_it_and_step_off_its_edge():
     """bedroom, lie -> sit -> stand -> walk -> squat, seed 9: getting up, the network swings both legs down
-    through the mattress, the ankles 25-28 cm inside it for ten frames. The bend-out held every foot joint
-    within reach of the scene where it was, as if it stood there, so feet deep inside could not come out
-    (23 cm left); a foot deeper than the trigger stands on nothing and is free to move."""
-    from core.body.anny_body import anny_body
+    through the mattress, the ankles 25-28 cm inside it, and reaches the floor past its edge a quarter of a
+    second later. Bent out of it afterwards, the legs found another way out from frame to frame and whipped a
+    foot 1.2 m in one frame; a foot over the bed now stands on its top, and steps off the edge."""
+    from core.body.skeleton import JOINTS
     from core.pipeline import Pipeline, Request
     from core.scene.builtin import resolve_scene
 
@@ -339,9 +356,10 @@ def test_feet_the_network_swings_through_a_bed_are_bent_out_of_it():
 
     raw, out = (r.segments[0][0] for r in runs)
     assert deepest(raw) > 0.2, "the network's get-up no longer puts its feet in the bed: rebuild this test"
-    # Out of the mattress, not quite to the report's 3 cm: the slowed get-up (core.motion.retime) keeps the feet
-    # in it for 37 frames, not 10, and the bend leaves a foot 3.6 cm in over 6 of them.
-    assert deepest(out) <= 0.04, f"a foot {deepest(out) * 100:.1f} cm under its support"
+    assert deepest(out) <= 0.03, f"a foot {deepest(out) * 100:.1f} cm under its support"
+    step = np.linalg.norm(np.diff(joints_of(out, anny_body().skeleton(out.phenotype)), axis=0), axis=-1)
+    t, j = np.unravel_index(np.argmax(step), step.shape)
+    assert step.max() <= 0.15, f"the {JOINTS[j]} moves {step.max() * 100:.0f} cm from frame {t} to {t + 1}"
 
 
 def test_a_foot_the_body_walks_away_from_is_never_held_with_a_straight_leg():
