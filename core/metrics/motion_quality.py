@@ -60,10 +60,12 @@ CONTACT = 0.03  # m: a foot joint this close to its flat-standing height over th
 PLANT_SPEED = 0.7  # m/s: a foot joint on the ground and slower than this is planted (2.3 cm/frame at 30 fps: a heel
 # landing in the real clips slides up to 2 cm)
 LIFT = 0.05  # m above its flat-standing height: a foot this high has been lifted clear
+ON_FLOOR = 0.1  # m above its flat-standing height over the floor: a foot this low stands on the floor (not a bed)
 UPRIGHT_MARGIN = 0.03  # m under its walking height (or highest) nearby that a pelvis is still upright
 # s before settling in (after getting up) in which the pelvis's highest is looked for: longer than the slowest
 # get-up (a body on its side may lie higher than it sits on the edge of the bed)
 UPRIGHT_SECONDS = 8.0
+TOP_SECONDS = 1.0  # s next to the upright frame at which a sit-down starts (a stand-up ends) searched for its top
 REST_SECONDS = 0.2  # s a settled body rests before its motion ends (else it is cut off mid-way)
 STILL = 0.05  # m every joint stays within of its rest position while a body has not started to get up
 FEET = {"left": ("left_ankle", "left_foot"), "right": ("right_ankle", "right_foot")}  # ankle, then ball
@@ -325,15 +327,16 @@ def _walks(motion: Motion) -> list[tuple[int, int]]:
     return [(a, b) for a, b in true_runs(_walking(motion)) if (b - a) / motion.fps >= STRETCH_SECONDS]
 
 
-def _upright(z: np.ndarray, joints: np.ndarray, walking: np.ndarray, rest: tuple[int, int],
+def _upright(z: np.ndarray, joints: np.ndarray, walking: np.ndarray, grounded: np.ndarray, rest: tuple[int, int],
              frames: slice) -> np.ndarray:
     """(len of `frames`,) a body stands or walks: its trunk upright (core.metrics.physical), its pelvis
     above the rest's lowest and within UPRIGHT_MARGIN of the height it walks at (the median over the
     `walking` stretches' frames among `frames`; its highest there when it does not walk). The trunk
     matters: a body on its side on a high bed has its pelvis as high as standing. The walk's height, not
     the highest: a body that stands tall at an anchor and walks 7 cm lower would otherwise be sitting
-    down from the moment it set off."""
-    tall = trunk_upright(joints[frames])
+    down from the moment it set off. And on its feet (`grounded` (T,): a foot on the floor): a body
+    kneeling up on a bed has its trunk upright and its pelvis as high as it walks, and has not got up."""
+    tall = trunk_upright(joints[frames]) & grounded[frames]
     zf = z[frames]
     tall &= zf > z[rest[0]:rest[1]].min() + UPRIGHT_MARGIN
     walks = tall & walking[frames]
@@ -341,18 +344,20 @@ def _upright(z: np.ndarray, joints: np.ndarray, walking: np.ndarray, rest: tuple
     return tall & (zf >= level - UPRIGHT_MARGIN)
 
 
-def _transitions(motion: Motion, joints: np.ndarray, z: np.ndarray, walking: np.ndarray) -> list[Transition]:
+def _transitions(motion: Motion, joints: np.ndarray, z: np.ndarray, walking: np.ndarray, grounded: np.ndarray
+                 ) -> list[Transition]:
     """Up and down transitions at the anchors the motion's per-frame actions name (sit, lie, squat).
 
     A run of frames labelled with such actions (a lie may pass through sitting on the bed's edge) is one
     rest, a lie if it has one; it holds its anchor at the motion's first or last frame, or else where the
     pelvis is lowest. Settling in runs from the last frame the body is upright (`_upright`, in the
-    UPRIGHT_SECONDS before) to the whole body coming to rest (every joint within STILL of the anchor's
-    pose, and staying there REST_SECONDS at least, or it was cut off: a body lying back onto a bed has
-    long reached the mattress's height with its pelvis); getting up runs the other way, from the last
-    frame the whole body is still within STILL of the anchor's pose (a body sits up before its pelvis
-    rises) to the first it is upright in the UPRIGHT_SECONDS after. `z` (T,) is the pelvis's height over the
-    floor, `walking` (T,) the walking stretches' frames."""
+    UPRIGHT_SECONDS before, or the top it lowers from just before that, `_at_the_top`) to the whole body
+    coming to rest (every joint within STILL of the anchor's pose, and staying there REST_SECONDS at
+    least, or it was cut off: a body lying back onto a bed has long reached the mattress's height with
+    its pelvis); getting up runs the other way, from the last frame the whole body is still within STILL
+    of the anchor's pose (a body sits up before its pelvis rises) to the first it is upright in the
+    UPRIGHT_SECONDS after (or the top it rises to just after). `z` (T,) is the pelvis's height over the
+    floor, `walking` (T,) the walking stretches' frames, `grounded` (T,) the frames with a foot on the floor."""
     if motion.actions is None or len(motion) < 2:
         return []
     fps = motion.fps
@@ -369,8 +374,8 @@ def _transitions(motion: Motion, joints: np.ndarray, z: np.ndarray, walking: np.
         still = np.linalg.norm(joints - joints[anchor], axis=-1).max(1) <= STILL
         if a > 0:
             lo = max(0, anchor - window)
-            upright = np.flatnonzero(_upright(z, joints, walking, (a, b), slice(lo, anchor + 1)))
-            t0 = lo + (int(upright[-1]) if len(upright) else 0)
+            upright = np.flatnonzero(_upright(z, joints, walking, grounded, (a, b), slice(lo, anchor + 1)))
+            t0 = _at_the_top(z, lo + (int(upright[-1]) if len(upright) else 0), -int(TOP_SECONDS * fps))
             away = np.flatnonzero(~still[t0:anchor + 1])
             t1 = t0 + (int(away[-1]) + 1 if len(away) else 0)
             gone = np.flatnonzero(~still[t1:b])
@@ -380,11 +385,21 @@ def _transitions(motion: Motion, joints: np.ndarray, z: np.ndarray, walking: np.
         if b < len(z):
             moved = ~still[anchor:b]
             t0 = anchor + (int(np.argmax(moved)) - 1 if moved.any() else b - 1 - anchor)
-            up = np.flatnonzero(_upright(z, joints, walking, (a, b), slice(t0, t0 + window + 1)))
-            t1 = t0 + int(up[0]) if len(up) else last
+            up = np.flatnonzero(_upright(z, joints, walking, grounded, (a, b), slice(t0, t0 + window + 1)))
+            t1 = _at_the_top(z, t0 + int(up[0]), int(TOP_SECONDS * fps)) if len(up) else last
             out.append(Transition(UP[action], t0, t1, (t1 - t0) / fps, float(drop[t0:t1 + 1].max(initial=0.0)),
                                   bool(len(up))))
     return out
+
+
+def _at_the_top(z: np.ndarray, t: int, reach: int) -> int:
+    """The frame nearest `t`, going `reach` frames back (negative) or on from it, at which the pelvis is
+    within UPRIGHT_MARGIN of the highest it is over those frames: a body upright at its walking height may
+    stand taller still before it sits down (or after it stands up), and lowering from there (or rising
+    to there) is part of the movement."""
+    lo, hi = (max(0, t + reach), t + 1) if reach < 0 else (t, min(len(z), t + reach + 1))
+    near = np.flatnonzero(z[lo:hi] >= z[lo:hi].max() - UPRIGHT_MARGIN) + lo
+    return int(near[-1] if reach < 0 else near[0])
 
 
 def _label_runs(labels: np.ndarray) -> list[tuple[int, int]]:
@@ -408,4 +423,5 @@ def motion_quality(motion: Motion, support: Support | None = None,
     stretches = [_stretch(motion, joints, a, b, feet_h, planted, feet_v, pelvis_z, stand) for a, b in walks]
     return MotionQuality(motion.fps, *_steps(joints), _root_turn(motion), _steps(motion.trans.astype(np.float64))[0],
                          feet_under, body_under, planted, stretches,
-                         _transitions(motion, joints, pelvis_z, run_flags(walks, len(motion))), bounds)
+                         _transitions(motion, joints, pelvis_z, run_flags(walks, len(motion)),
+                                      feet_h.min(1) < ON_FLOOR), bounds)

@@ -133,6 +133,25 @@ def test_a_sit_down_after_a_walk_lower_than_standing_is_timed_from_the_walk():
     assert q.stretches[0].height == pytest.approx((stand - 0.07) / stand, abs=0.01)
 
 
+def test_a_sit_down_from_standing_taller_than_the_walk_is_timed_from_the_top():
+    """studio seed 9, frames 262-291: the body walks with its pelvis 7 cm under standing, straightens up
+    and sits down from standing height in 1 s. Timed from where it passed its walking height it took
+    0.27 s, the first 10 cm of the descent uncounted."""
+    m = _standing(180)
+    stand = m.trans[0, 2]
+    walk = np.arange(0, 110)
+    m.trans[walk, 0] = walk / FPS  # 1 m/s
+    m.trans[110:, 0] = m.trans[109, 0]
+    m.trans[:110, 2] = stand - 0.07
+    m.trans[110:120, 2] = np.linspace(stand - 0.07, stand, 10)
+    m.trans[120:150, 2] = np.linspace(stand, stand - 0.45, 30)
+    m.trans[150:, 2] = stand - 0.45
+    m.actions = np.array(["walk"] * 120 + ["sit"] * 60)
+    (t,) = motion_quality(m).transitions
+    assert t.kind == "sit-down" and t.settled
+    assert 0.75 <= t.seconds <= 1.1, t  # the last 5 cm are the body at rest (STILL)
+
+
 @pytest.mark.parametrize("make", ["sit_down", "stand_up", "squat_down", "rise", "lie_down", "get_up"])
 def test_the_data_generator_moves_at_human_speed(make):
     """What the network learns from sits, squats and stands in 0.6-2.5 s and lies down or gets up from a
