@@ -101,26 +101,36 @@ def clear_limbs(trans: np.ndarray, rotations: np.ndarray, phenotype: Phenotype, 
     t = torch.from_numpy(np.asarray(trans, np.float32))
     base = torch.from_numpy(np.asarray(rotations, np.float32))
     with torch.no_grad():
-        depth = -sdf(_vertices(t, base, phenotype)[0]).amin(1)
+        vertices, joints = _vertices(t, base, phenotype)
+        depth = -sdf(vertices).amin(1)
     bad = (depth.numpy() > cfg.trigger) & ~fixed
     out = np.asarray(rotations).copy()
     # Each stretch of frames bends on its own: they do not touch, and each keeps its own best bend.
     runs, count = label(binary_dilation(bad, iterations=cfg.spread) & ~fixed)
     for run in range(1, count + 1):
         frames = np.flatnonzero(runs == run)
+        # The unbent frames either side, which the window's first and last frames move on from.
+        sides = joints[[f for f in (frames[0] - 1, frames[-1] + 1) if 0 <= f < len(trans)]]
         out[frames] = _bend(t[frames], base[frames], frames, len(trans), phenotype, sdf,
-                            torch.from_numpy(standing[frames])[:, None], cfg, fps).numpy()
+                            torch.from_numpy(standing[frames])[:, None], cfg, fps, sides).numpy()
     return out
 
 
 def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: int, phenotype: Phenotype,
-          sdf: SDF, on_floor: torch.Tensor, cfg: ClearanceConfig, fps: float) -> torch.Tensor:
-    """(W, 22, 3, 3) the W `frames` (of `total`) posed by trans, base with their LIMBS bent out."""
+          sdf: SDF, on_floor: torch.Tensor, cfg: ClearanceConfig, fps: float, sides: torch.Tensor) -> torch.Tensor:
+    """(W, 22, 3, 3) the W `frames` (of `total`) posed by trans, base with their LIMBS bent out; `sides`
+    (0-2, 22, 3) the joints of the unbent frames before and after the window, where there are any."""
+    before, after = int(frames[0] > 0), int(frames[-1] < total - 1)
+
+    def steps(joints: torch.Tensor) -> torch.Tensor:  # (W - 1 + sides, L) how far each limb joint moves a frame
+        seq = torch.cat([sides[:1]] * before + [joints] + [sides[-1:]] * after)[:, limbs]
+        return seq.diff(dim=0).norm(dim=-1)
+
     limbs, feet = torch.tensor([INDEX[j] for j in LIMBS]), [INDEX[j] for j in FEET]
     with torch.no_grad():
         v0, joints0 = _vertices(trans, base, phenotype)
         feet0, upper0 = joints0[:, feet], joints0[:, UPPER]
-        top_step = (joints0[:, limbs].diff(dim=0).norm(dim=-1)).clamp(min=cfg.top_speed / fps)
+        top_step = steps(joints0).clamp(min=cfg.top_speed / fps)
         # A foot deep inside something stands on nothing: held there, feet swung through a mattress stayed in it.
         clear = sdf(feet0)
         pinned = ((clear < cfg.pin_reach) & (clear > -cfg.trigger)).float()[..., None]
@@ -134,7 +144,9 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
     opt = torch.optim.Adam([residual], lr=cfg.lr)
     # The bend kept is the first whose deepest vertex was least deep (no deeper than the margin is as good as
     # out: lifting a body off what it rests on is no better): a limb pulled out of one thing can swing into
-    # another later in the descent.
+    # another later in the descent. Of those that make no limb joint faster than top_speed where it was
+    # slower: the speed's cost alone still let a wrist out of a wall swing 16-18 cm a frame, a pop, and an
+    # arm a few frames in a wall is the lesser fault.
     deepest, best = np.inf, residual.detach().clone()
     mark, since = np.inf, 0  # the depth when it last came out a millimetre, and that step
     for step in range(cfg.max_steps):
@@ -142,7 +154,8 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
         with torch.no_grad():
             s = sdf(v)
             depth = -float(s.min())
-            if max(depth, cfg.margin) < deepest:
+            quick = bool((steps(joints) > top_step + 1e-3).any())
+            if max(depth, cfg.margin) < deepest and not quick:
                 deepest, best = max(depth, cfg.margin), residual.detach().clone()
             if deepest <= cfg.margin:
                 break  # no later bend can be kept: only a strictly less deep one replaces the best
@@ -161,9 +174,9 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
         # arm bent out of a mattress on the frame after a fixed anchor's swung its wrist 20 cm from it).
         moved = joints[:, UPPER] - upper0
         rest = torch.zeros_like(moved[:1])
-        moved = torch.cat([rest] * int(frames[0] > 0) + [moved] + [rest] * int(frames[-1] < total - 1))
+        moved = torch.cat([rest] * before + [moved] + [rest] * after)
         added = torch.relu(moved.diff(dim=0).norm(dim=-1) - cfg.free_speed / fps).square().sum()
-        added = added + torch.relu(joints[:, limbs].diff(dim=0).norm(dim=-1) - top_step).square().sum()
+        added = added + torch.relu(steps(joints) - top_step).square().sum()
         loss = (cfg.depth * inside.square().sum() + cfg.rest * residual.square().sum()
                 + cfg.smooth * accel.square().sum() + cfg.speed * added
                 + cfg.pin * (pinned * (joints[:, feet] - feet0).square()).sum())

@@ -155,6 +155,22 @@ def test_an_arm_bent_out_of_a_wall_walked_past_briskly_does_not_whip(wall, floor
     assert added.max() * 30 < 2.0, f"the bend moves a joint {added.max() * 30:.1f} m/s faster than the walk does"
 
 
+@pytest.mark.parametrize("speed", [1.2, 2.4, 3.6, 4.8])
+def test_no_limb_is_bent_out_of_a_wall_faster_than_a_person_moves_one(wall, speed):
+    """Walked past at a run, the arm is in the wall for two or three frames: out and back in that time is a
+    pop. The bend may leave it in rather than make any limb joint faster than 4 m/s where it was slower."""
+    from core.motion.postopt import bend_out
+
+    m, _, _ = _standing(np.zeros(FRAMES), "walk")
+    trans = m.trans.copy()
+    trans[:, 0] = np.linspace(-0.9, -0.9 + 2 * speed, FRAMES)
+    m = replace(m, trans=trans)
+    out = bend_out(m, wall, True, True, PostOptConfig())
+    skel = anny_body().skeleton()
+    before, after = (np.linalg.norm(np.diff(joints_of(x, skel), axis=0), axis=-1) for x in (m, out))
+    assert (after <= np.maximum(before, 4.0 / 30) + 2e-3).all(), f"a joint at {after.max() * 30:.1f} m/s"
+
+
 def test_an_arm_in_a_wall_at_a_fixed_anchor_eases_out_of_it(wall):
     """The anchor frame keeps its arm where it is, in the wall: the bend eases out from it rather than take
     the arm out on the next frame (a wrist in a mattress at a get-up's first frame swung 20 cm from it)."""
