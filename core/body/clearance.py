@@ -32,10 +32,11 @@ SDF = Callable[[torch.Tensor], torch.Tensor]
 LIMBS = ("neck", "head") + tuple(f"{side}_{j}" for side in ("left", "right")
                                  for j in ("hip", "knee", "ankle", "foot", "collar", "shoulder", "elbow", "wrist"))
 FEET = ("left_ankle", "right_ankle", "left_foot", "right_foot")
-# The joints whose added speed the bend pays for beyond free_speed: the arms and the head. A leg the network
-# swings into something must be bent out as fast as it went in, or its foot stays in; it pays only beyond
-# top_speed.
+# The joints whose speed the bend pays for: the arms and the head. A leg the network swings into something
+# must be bent out as fast as it went in, or its foot stays in (paid for, feet were left more than 2 cm under
+# their support on 0.7 % of Table 3's frames, not 0.46 %).
 UPPER = [INDEX[j] for j in LIMBS if not j.endswith(("hip", "knee", "ankle", "foot"))]
+ARMS = [k for k, j in enumerate(LIMBS) if INDEX[j] in UPPER]  # their places among LIMBS
 
 
 @dataclass(frozen=True)
@@ -54,9 +55,10 @@ class ClearanceConfig:
     # per frame beyond: an arm in a wall walked past for a few frames would otherwise swing out and back in at
     # pop speed.
     free_speed: float = 1.5
-    # ...and may make no limb joint faster than this (m/s) where it was slower, at the same cost: bent out of a
-    # bed's side, a walker's wrist already swinging at 3 m/s went 16-17 cm a frame, a pop.
+    # ...and no faster than this (m/s) where it was slower, at the same cost (a walker's wrist bent out of a bed's
+    # side, already swinging at 3 m/s, went 16-17 cm a frame, a pop); no limb joint goes faster in the bend kept.
     top_speed: float = 4.0
+    calm_depth: float = 0.03  # m: a bend under top_speed is kept if it leaves no foot deeper (see _bend)
     speed: float = 0.0
     pin: float = 1e3  # per m^2 a standing foot joint moves
     pin_reach: float = 0.06  # m: a foot joint this close to the scene, and no deeper in it than `trigger`, stands on it
@@ -145,19 +147,26 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
     # The bend kept is the first whose deepest vertex was least deep (no deeper than the margin is as good as
     # out: lifting a body off what it rests on is no better): a limb pulled out of one thing can swing into
     # another later in the descent. Of those that make no limb joint faster than top_speed where it was
-    # slower: the speed's cost alone still let a wrist out of a wall swing 16-18 cm a frame, a pop, and an
-    # arm a few frames in a wall is the lesser fault.
+    # slower, unless that leaves a foot deeper than calm_depth where the other does not: the speed's cost alone
+    # still let a wrist out of a wall swing 16-18 cm a frame, a pop, and an arm a few frames in a wall is the
+    # lesser fault; a foot left 23 cm in a bed for 50 frames is not.
     deepest, best = np.inf, residual.detach().clone()
+    calm_deepest, calm = np.inf, best
+    foot = torch.from_numpy(anny_body().foot_vertices())
+    best_foot = calm_foot = np.inf  # how deep the two leave a foot
     mark, since = np.inf, 0  # the depth when it last came out a millimetre, and that step
     for step in range(cfg.max_steps):
         v, joints = _vertices(trans, _bent(base, limbs, residual), phenotype)
         with torch.no_grad():
             s = sdf(v)
             depth = -float(s.min())
-            quick = bool((steps(joints) > top_step + 1e-3).any())
-            if max(depth, cfg.margin) < deepest and not quick:
+            if max(depth, cfg.margin) < calm_deepest and not bool((steps(joints) > top_step + 1e-3).any()):
+                calm_deepest, calm = max(depth, cfg.margin), residual.detach().clone()
+                calm_foot = -float(s[:, foot].min())
+            if max(depth, cfg.margin) < deepest:
                 deepest, best = max(depth, cfg.margin), residual.detach().clone()
-            if deepest <= cfg.margin:
+                best_foot = -float(s[:, foot].min())
+            if calm_deepest <= cfg.margin:
                 break  # no later bend can be kept: only a strictly less deep one replaces the best
             if depth < mark - 1e-3:
                 mark, since = depth, step
@@ -176,7 +185,7 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
         rest = torch.zeros_like(moved[:1])
         moved = torch.cat([rest] * before + [moved] + [rest] * after)
         added = torch.relu(moved.diff(dim=0).norm(dim=-1) - cfg.free_speed / fps).square().sum()
-        added = added + torch.relu(steps(joints) - top_step).square().sum()
+        added = added + torch.relu(steps(joints) - top_step)[:, ARMS].square().sum()
         loss = (cfg.depth * inside.square().sum() + cfg.rest * residual.square().sum()
                 + cfg.smooth * accel.square().sum() + cfg.speed * added
                 + cfg.pin * (pinned * (joints[:, feet] - feet0).square()).sum())
@@ -184,7 +193,7 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
         loss.backward()
         opt.step()
     with torch.no_grad():
-        return _bent(base, limbs, best)
+        return _bent(base, limbs, calm if calm_foot <= max(best_foot, cfg.calm_depth) + 1e-3 else best)
 
 
 def _bent(base: torch.Tensor, joints: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
