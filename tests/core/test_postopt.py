@@ -171,6 +171,21 @@ def test_no_limb_is_bent_out_of_a_wall_faster_than_a_person_moves_one(wall, spee
     assert (after <= np.maximum(before, 4.0 / 30) + 2e-3).all(), f"a joint at {after.max() * 30:.1f} m/s"
 
 
+def test_a_foot_the_legs_must_move_fast_to_free_is_not_left_in_the_bed():
+    """Table 3's second held-out segment (test room 0), seed 1: held to a person's speed, the bend-out left a
+    foot of its third sample 23 cm in the bed for 52 frames. A bend under that speed is kept only while it
+    leaves no foot more than 3 cm in where the quickest way out does not."""
+    from core.motion.complete import complete
+    from core.motion.evaluate import quality_reports, test_cases
+    from core.motion.training import load_motion_model
+
+    case = test_cases(1, 2, 0)[1]
+    raw = complete(case.scene, case.start, case.end, case.path, load_motion_model(), 5, 1)
+    out = [postoptimise(m, case.scene.support, case.start, case.end, path=case.path) for m in raw]
+    sunk = [int(q.sinks.sum()) for q in quality_reports([out], [case])]
+    assert max(sunk) <= 20, f"feet more than 2 cm under their support on {sunk} frames of the samples"
+
+
 def test_an_arm_in_a_wall_at_a_fixed_anchor_eases_out_of_it(wall):
     """The anchor frame keeps its arm where it is, in the wall: the bend eases out from it rather than take
     the arm out on the next frame (a wrist in a mattress at a get-up's first frame swung 20 cm from it)."""
