@@ -6,7 +6,8 @@ it rests on. Here each joint gets a small rotation residual instead, found by gr
 the skinned scoring mesh: vertices deeper in the scene than the trigger are pulled out to a margin
 along the scene's distance gradient and the others may go no deeper than they were, while the
 residual is kept small, smooth from frame to frame, and a foot that stands on something keeps its
-place. The bend kept is the one that left the deepest vertex least deep.
+place. The bend kept is the one that left the deepest vertex least deep of those that make no limb joint
+move faster than a person moves one (where it did not already), unless that leaves a foot in.
 
 Only frames with a vertex deeper than `trigger` change, with a few frames either side so the bend
 eases in and out; frames marked fixed (a motion's anchor ends) never change.
