@@ -123,13 +123,13 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
           sdf: SDF, on_floor: torch.Tensor, cfg: ClearanceConfig, fps: float, sides: torch.Tensor) -> torch.Tensor:
     """(W, 22, 3, 3) the W `frames` (of `total`) posed by trans, base with their LIMBS bent out; `sides`
     (0-2, 22, 3) the joints of the unbent frames before and after the window, where there are any."""
+    limbs, feet = torch.tensor([INDEX[j] for j in LIMBS]), [INDEX[j] for j in FEET]
     before, after = int(frames[0] > 0), int(frames[-1] < total - 1)
 
     def steps(joints: torch.Tensor) -> torch.Tensor:  # (W - 1 + sides, L) how far each limb joint moves a frame
         seq = torch.cat([sides[:1]] * before + [joints] + [sides[-1:]] * after)[:, limbs]
         return seq.diff(dim=0).norm(dim=-1)
 
-    limbs, feet = torch.tensor([INDEX[j] for j in LIMBS]), [INDEX[j] for j in FEET]
     with torch.no_grad():
         v0, joints0 = _vertices(trans, base, phenotype)
         feet0, upper0 = joints0[:, feet], joints0[:, UPPER]

@@ -44,10 +44,10 @@ def _depth_from_above(sdf: Field, points: np.ndarray, clear: np.ndarray | float,
         out = (sdf(torch.from_numpy(probes).float()).numpy() >= np.reshape(clear, (-1, 1)))
     need = np.where(out.any(axis=1), rise[np.argmax(out, axis=1)], 0.0)
     # Beside a side face (a foot passing a sofa's end) the way up is no way out: nothing is under it.
-    return np.where((points[:, 2] + need - clear > cfg.furniture) & _over_furniture(sdf, points, cfg), need, 0.0)
+    return np.where((points[:, 2] + need - clear > cfg.furniture) & _something_under(sdf, points, cfg), need, 0.0)
 
 
-def _over_furniture(sdf: Field, points: np.ndarray, cfg: LiftConfig) -> np.ndarray:
+def _something_under(sdf: Field, points: np.ndarray, cfg: LiftConfig) -> np.ndarray:
     """(N,) whether something is under the (N, 3) points, between them and cfg.furniture over the floor."""
     drop = np.arange(0.0, cfg.reach + 1e-9, cfg.probe)
     probes = points[:, None, :] - drop[None, :, None] * [0.0, 0.0, 1.0]
@@ -61,7 +61,7 @@ def _came_from_above(sdf: Field, points: np.ndarray, need: np.ndarray, cfg: Lift
     through a side (tucked under a seat's front) is nearer out that way, and is left to the bend-out."""
     out = need.copy()
     for a, b in true_runs(need > 0):
-        if a > 0 and not _over_furniture(sdf, points[a - 1:a], cfg)[0]:
+        if a > 0 and not _something_under(sdf, points[a - 1:a], cfg)[0]:
             out[a:b] = 0.0
     return out
 
