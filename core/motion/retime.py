@@ -4,10 +4,11 @@ The motion CVAE often does the right thing too fast: it gets up from a bed in ha
 seat in a third of one, swings the legs off a mattress at up to 5 m/s at the foot. No clean-up of the poses
 can slow a movement down; giving it more time can. Where the body moves faster than a person does (any
 joint faster than LIMB_SPEED, the pelvis up or down faster than RISE_SPEED, the trunk tipping faster than
-TILT_SPEED), those frames are spread over more time, easing in and out over PACE_SMOOTH: the motion is
-resampled along its own course, so the poses, the pelvis's track, the predicted contacts and both end
-frames (the anchors) stay the network's, and only the timing changes. The motion gets longer by what the
-slowing adds; where nothing rushes it is returned as it is.
+TILT_SPEED, a body lying back travelling faster than SLIDE_SPEED), those frames are spread over more time,
+easing in and out over PACE_SMOOTH: the motion is resampled along its own course, so the poses, the
+pelvis's track, the predicted contacts and both end frames (the anchors) stay the network's, and only the
+timing changes. The motion gets longer by what the slowing adds; where nothing rushes it is returned as it
+is.
 """
 
 from __future__ import annotations
@@ -28,6 +29,10 @@ from core.metrics.physical import joints_of
 LIMB_SPEED = 4.0  # m/s: a foot swinging through a brisk step reaches 3.5-3.8 m/s (the real walks); a pop is 4.5
 RISE_SPEED = 1.0  # m/s the pelvis rises or sinks at, sitting down or getting up (a fall is 2; the real get-ups 1.1-1.6)
 TILT_SPEED = math.radians(180.0)  # rad/s the trunk tips at, sitting up from lying (the real get-ups: up to 260-290)
+# m/s the pelvis travels over the floor at while the trunk lies back (past LYING degrees from upright, easing in
+# from SITTING): a body sitting up on a bed slid off it at 0.75 m/s, its get-up over in a second.
+SLIDE_SPEED = 0.25
+SITTING, LYING = math.radians(30.0), math.radians(60.0)
 PACE_SMOOTH = 0.2  # s: sigma over which the slowing eases in and out (no visible change of pace)
 
 
@@ -40,7 +45,11 @@ def _pace(motion: Motion) -> np.ndarray:
     trunk = joints[:, INDEX["neck"]] - joints[:, INDEX["pelvis"]]
     trunk /= np.linalg.norm(trunk, axis=1, keepdims=True)
     tilt = np.arccos(np.clip(np.sum(trunk[1:] * trunk[:-1], axis=1), -1.0, 1.0)) * fps / TILT_SPEED
-    need = np.maximum.reduce([np.ones(len(limbs)), limbs, rise, tilt])
+    lean = np.arccos(np.clip(trunk[:, 2], -1.0, 1.0))
+    lying = np.clip((np.maximum(lean[1:], lean[:-1]) - SITTING) / (LYING - SITTING), 0.0, 1.0)
+    travel = np.linalg.norm(np.diff(motion.trans[:, :2].astype(np.float64), axis=0), axis=1)
+    slide = lying * travel * fps / SLIDE_SPEED
+    need = np.maximum.reduce([np.ones(len(limbs)), limbs, rise, tilt, slide])
     # The widest need over the smoothing's reach first, so the smoothing widens a peak rather than lowering it.
     sigma = PACE_SMOOTH * fps
     return np.maximum(gaussian_filter1d(maximum_filter1d(need, int(2 * sigma) + 1), sigma), 1.0)

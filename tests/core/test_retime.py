@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 from core.body.anny_body import anny_body
 from core.body.skeleton import standing_root
 from core.data.motion import Motion
-from core.motion.retime import RISE_SPEED, retime
+from core.motion.retime import RISE_SPEED, SLIDE_SPEED, retime
 
 FPS = 30.0
 
@@ -47,3 +47,30 @@ def test_a_motion_at_a_persons_pace_is_left_as_it_is():
     m = _dropping(drop=(10, 40))  # 0.45 m in a second
     out = retime(m)
     assert len(out) == len(m) and np.array_equal(out.trans, m.trans) and np.array_equal(out.rotations, m.rotations)
+
+
+def _travelling(lean_deg: float, speed: float, frames: int = 60) -> Motion:
+    """A body `lean_deg` back from upright (90: lying), carried over the floor at `speed` m/s, still otherwise."""
+    rot = np.zeros((frames, 22, 3))
+    tipped = Rotation.from_rotvec([np.radians(lean_deg), 0.0, 0.0])
+    upright = Rotation.from_matrix(standing_root(torch.tensor(0.0, dtype=torch.float64)).numpy())
+    rot[:, 0] = (tipped * upright).as_rotvec()
+    trans = np.zeros((frames, 3))
+    trans[:, 0] = speed * np.arange(frames) / FPS
+    trans[:, 2] = 0.6
+    return Motion(trans, rot, FPS, contacts=np.zeros((frames, 4)))
+
+
+def test_a_body_lying_back_slides_no_faster_than_a_person_shuffles_over_a_bed():
+    # Sitting up on a bed, the network slid the body off it at 0.75 m/s (bedroom seed 9: up in 1.1 s).
+    m = _travelling(85.0, 0.75)
+    out = retime(m)
+    slide = np.linalg.norm(np.diff(out.trans[:, :2], axis=0), axis=1) * FPS
+    assert slide.max() <= SLIDE_SPEED * 1.1, f"a lying body still slides at {slide.max():.2f} m/s"
+    assert len(out) >= len(m) * 0.75 / SLIDE_SPEED * 0.9
+
+
+def test_an_upright_body_walks_on_at_its_own_pace():
+    m = _travelling(5.0, 1.4)
+    out = retime(m)
+    assert len(out) == len(m) and np.array_equal(out.trans, m.trans)
