@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 from app.bench import BenchResult, _ms
 
@@ -30,7 +33,8 @@ def bench_synth(repeat: int) -> BenchResult:
 
 def bench_synth_optimised(repeat: int) -> BenchResult:
     """What `synth --actions lie,sit,stand,walk,squat --samples 3` computes on the default scene, post-optimised
-    (its default), against the networks' own output for the same request (once each: a run is a minute)."""
+    (its default), against the networks' own output for the same request and against the same clean-up in
+    one process (once each: a run is several seconds)."""
     from core.pipeline import Pipeline, Request
     from core.scene.builtin import DEFAULT_SCENE, resolve_scene
 
@@ -38,14 +42,32 @@ def bench_synth_optimised(repeat: int) -> BenchResult:
     pipe.run(Request.of("sit,stand", seed=0))  # loads the models and builds the scene's grids and fields
 
     def run(optimise: bool) -> dict[str, float]:
+        pipe.cache.clear()  # each run computes every stage
         t = time.perf_counter()
         r = pipe.run(Request.of("lie,sit,stand,walk,squat", seed=1, samples=3, optimise_anchors=optimise,
                                 optimise_motion=optimise))
         return {"total": (time.perf_counter() - t) * 1e3, **{k: v * 1e3 for k, v in r.seconds.items()}}
 
     raw, optimised = run(False), run(True)
+    with _one_process():
+        serial = run(True)
     return BenchResult("synth_5_actions_3_samples_optimised", optimised.pop("total"), 15_000.0,
-                       {"the same without post-optimisation": raw["total"]}, parts=optimised)
+                       {"the same without post-optimisation": raw["total"],
+                        "the same clean-up in one process": serial["total"]}, parts=optimised)
+
+
+@contextmanager
+def _one_process() -> Iterator[None]:
+    """core.parallel's jobs run in this process, as on a one-core machine."""
+    before = os.environ.get("SCENEMOTION_WORKERS")
+    os.environ["SCENEMOTION_WORKERS"] = "1"
+    try:
+        yield
+    finally:
+        if before is None:
+            del os.environ["SCENEMOTION_WORKERS"]
+        else:
+            os.environ["SCENEMOTION_WORKERS"] = before
 
 
 def bench_start(repeat: int) -> BenchResult:

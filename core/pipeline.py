@@ -31,6 +31,7 @@ from core.body.rotations import matrix_to_axis_angle, rotation_z
 from core.data.motion import FPS, Motion
 from core.errors import UserError
 from core.planning.constraints import Constraint
+from core.parallel import Pool
 from core.planning.planner import PlannedPath, PlanningScene, plan_paths
 from core.scene.scene import Scene
 
@@ -154,6 +155,10 @@ class _Cache:
         if key in entries:
             entries.move_to_end(key)
         return entries.get(key)
+
+    def clear(self) -> None:
+        for entries in self.stages.values():
+            entries.clear()
 
     def put(self, stage: str, key: Hashable, value) -> None:
         entries = self.stages[stage]
@@ -384,20 +389,25 @@ class Pipeline:
     def _motions(self, request: Request, anchors: list[PlacedAnchor], paths: list[PlannedPath],
                  check) -> list[list[Motion]]:
         from core.motion.complete import complete
-        from core.motion.postopt import postoptimise
 
         s, out = request.motion, []
         poses = walking_through([world_pose(a) for a in anchors], [p.points for p in paths],
                                 lambda pose: self._depth(pose, request.body))
-        for i, path in enumerate(paths):
-            self._guard(check)
-            self._report("motion", i, len(paths), f"segment {i + 1} of {len(paths)}")
-            motions = complete(self.motion_scene, poses[i], poses[i + 1], path.points, self.models.motion,
-                               samples=s.samples, seed=s.seed + i, refine=request.refine_paths, phenotype=request.body)
+        # Each motion's clean-up is its own job, on the other cores while the network completes the next segment.
+        with Pool(self) as pool:
+            for i, path in enumerate(paths):
+                self._guard(check)
+                self._report("motion", i, len(paths), f"segment {i + 1} of {len(paths)}")
+                motions = complete(self.motion_scene, poses[i], poses[i + 1], path.points, self.models.motion,
+                                   samples=s.samples, seed=s.seed + i, refine=request.refine_paths,
+                                   phenotype=request.body)
+                out.append([pool.submit(_cleaned_up, m, poses[i], poses[i + 1], path.points) for m in motions]
+                           if request.optimise_motion else motions)
             if request.optimise_motion:
-                motions = [postoptimise(m, self.motion_scene.support, poses[i], poses[i + 1], path=path.points)
-                           for m in motions]
-            out.append(motions)
+                for i, jobs in enumerate(out):
+                    self._guard(check)
+                    self._report("motion", i, len(paths), f"cleaning up segment {i + 1} of {len(paths)}")
+                    out[i] = [job.result() for job in jobs]
         self._report("motion", len(paths), len(paths))
         return out
 
@@ -432,3 +442,10 @@ class Pipeline:
                   "body": request.body.as_meta()}
         return m
 
+
+
+def _cleaned_up(pipe: Pipeline, motion: Motion, start, end, path: np.ndarray) -> Motion:
+    """One motion post-optimised (a core.parallel.Pool job)."""
+    from core.motion.postopt import postoptimise
+
+    return postoptimise(motion, pipe.motion_scene.support, start, end, path=path)
