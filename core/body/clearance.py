@@ -61,6 +61,10 @@ class ClearanceConfig:
     top_speed: float = 4.0
     calm_depth: float = 0.03  # m: a bend under top_speed is kept if it leaves no foot deeper (see _bend)
     speed: float = 0.0
+    # per m^2 of the second difference of what the bend moves each limb joint: the residual's own smoothness is
+    # in radians, and Adam's first steps turn every joint by its full rate, so a hip and a knee turning against
+    # each other wobbled a lying body's foot 4-6 cm a frame, and held it off what it lay on.
+    accel: float = 0.0
     pin: float = 1e3  # per m^2 a standing foot joint moves
     pin_reach: float = 0.06  # m: a foot joint this close to the scene, and no deeper in it than `trigger`, stands on it
     spacing: float = 0.06  # m: half-width of the SDF's central differences (a voxel and a half)
@@ -130,6 +134,12 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
         seq = torch.cat([sides[:1]] * before + [joints] + [sides[-1:]] * after)[:, limbs]
         return seq.diff(dim=0).norm(dim=-1)
 
+    def jolts(joints: torch.Tensor) -> torch.Tensor:  # (W - 2 + sides, L, 3) the second difference of the bend
+        shift = joints[:, limbs] - joints0[:, limbs]
+        rest = torch.zeros_like(shift[:1])  # the unbent frames either side
+        shift = torch.cat([rest] * before + [shift] + [rest] * after)
+        return shift[2:] - 2 * shift[1:-1] + shift[:-2]
+
     with torch.no_grad():
         v0, joints0 = _vertices(trans, base, phenotype)
         feet0, upper0 = joints0[:, feet], joints0[:, UPPER]
@@ -188,7 +198,7 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
         added = torch.relu(moved.diff(dim=0).norm(dim=-1) - cfg.free_speed / fps).square().sum()
         added = added + torch.relu(steps(joints) - top_step)[:, ARMS].square().sum()
         loss = (cfg.depth * inside.square().sum() + cfg.rest * residual.square().sum()
-                + cfg.smooth * accel.square().sum() + cfg.speed * added
+                + cfg.smooth * accel.square().sum() + cfg.speed * added + cfg.accel * jolts(joints).square().sum()
                 + cfg.pin * (pinned * (joints[:, feet] - feet0).square()).sum())
         opt.zero_grad()
         loss.backward()

@@ -171,6 +171,24 @@ def test_no_limb_is_bent_out_of_a_wall_faster_than_a_person_moves_one(wall, spee
     assert (after <= np.maximum(before, 4.0 / 30) + 2e-3).all(), f"a joint at {after.max() * 30:.1f} m/s"
 
 
+def test_an_arm_bent_out_of_a_wall_eases_out_without_wobbling(wall):
+    """Walked past at 0.6 m/s, the arm is bent out over some 20 frames. Adam's first steps turn every joint by
+    its full rate, and a bend kept from them shook the limb joints 7-8 cm/frame^2 (a lying foot shaken so was held
+    off its sofa): what the bend moves each joint by changes smoothly from frame to frame."""
+    from core.motion.postopt import bend_out
+
+    m, _, _ = _standing(np.zeros(FRAMES), "walk")
+    trans = m.trans.copy()
+    trans[:, 0] = np.linspace(-0.9, 0.3, FRAMES)
+    m = replace(m, trans=trans)
+    out = bend_out(m, wall, True, True, PostOptConfig())
+    skel = anny_body().skeleton()
+    shift = joints_of(out, skel) - joints_of(m, skel)
+    assert np.abs(shift).max() > 0.05  # it did bend
+    jolt = np.linalg.norm(shift[2:] - 2 * shift[1:-1] + shift[:-2], axis=-1)
+    assert jolt.max() < 0.04, f"a joint jolted {100 * jolt.max():.1f} cm/frame^2 by the bend"
+
+
 def test_a_foot_the_legs_must_move_fast_to_free_is_not_left_in_the_bed():
     """Table 3's second held-out segment (test room 0), seed 1: held to a person's speed, the bend-out left a
     foot of its third sample 23 cm in the bed for 52 frames. A bend under that speed is kept only while it
