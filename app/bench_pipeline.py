@@ -33,7 +33,7 @@ def bench_synth(repeat: int) -> BenchResult:
 
 def bench_synth_optimised(repeat: int) -> BenchResult:
     """What `synth --actions lie,sit,stand,walk,squat --samples 3` computes on the default scene, post-optimised
-    (its default), against the networks' own output for the same request and against the same clean-up in
+    (its default), against the networks' own output for the same request and against the same run in
     one process (once each: a run is several seconds)."""
     from core.pipeline import Pipeline, Request
     from core.scene.builtin import DEFAULT_SCENE, resolve_scene
@@ -53,7 +53,7 @@ def bench_synth_optimised(repeat: int) -> BenchResult:
         serial = run(True)
     return BenchResult("synth_5_actions_3_samples_optimised", optimised.pop("total"), 15_000.0,
                        {"the same without post-optimisation": raw["total"],
-                        "the same clean-up in one process": serial["total"]}, parts=optimised)
+                        "the same run in one process": serial["total"]}, parts=optimised)
 
 
 @contextmanager

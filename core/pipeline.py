@@ -340,16 +340,24 @@ class Pipeline:
 
     def _anchors(self, request: Request, check) -> list[list[PlacedAnchor]]:
         s = request.anchors
-        sets = []
-        for k in range(s.samples):
-            self._guard(check)
-            self._report("anchors", k, s.samples, f"alternative {k + 1} of {s.samples}")
-            sets.append(place_anchors(self.placement, list(request.actions), self.models.pose, s.seed + k,
-                                      refiner=self.models.refiner if request.refine_anchors else None,
-                                      optimise=OptimiseConfig() if request.optimise_anchors else None,
-                                      phenotype=request.body))
+        self._guard(check)
+        self._load_for_anchors(request)
+        with Pool(self) as pool:
+            jobs = [pool.submit(_anchor_set, request, s.seed + k) for k in range(s.samples)]
+            sets = []
+            for k, job in enumerate(jobs):
+                self._guard(check)
+                self._report("anchors", k, s.samples, f"alternative {k + 1} of {s.samples}")
+                sets.append(job.result())
         self._report("anchors", s.samples, s.samples)
         return [list(per_anchor) for per_anchor in zip(*sets)]
+
+    def _load_for_anchors(self, request: Request) -> None:
+        """What place_anchors reads, built here: the workers forked on the first job then start with it, and a
+        missing checkpoint is said once."""
+        _ = self.placement, self.models.pose
+        if request.refine_anchors:
+            _ = self.models.refiner
 
     def _chosen_anchors(self, request: Request, alternatives) -> tuple[list[PlacedAnchor], list[bool]]:
         chosen = [alts[request.anchors.chosen(i)] for i, alts in enumerate(alternatives)]
@@ -442,6 +450,12 @@ class Pipeline:
                   "body": request.body.as_meta()}
         return m
 
+
+def _anchor_set(pipe: Pipeline, request: Request, seed: int) -> list[PlacedAnchor]:
+    """One alternative set of anchors for the request's actions (a core.parallel.Pool job)."""
+    return place_anchors(pipe.placement, list(request.actions), pipe.models.pose, seed,
+                         refiner=pipe.models.refiner if request.refine_anchors else None,
+                         optimise=OptimiseConfig() if request.optimise_anchors else None, phenotype=request.body)
 
 
 def _cleaned_up(pipe: Pipeline, motion: Motion, start, end, path: np.ndarray) -> Motion:

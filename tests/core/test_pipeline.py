@@ -137,12 +137,14 @@ def test_an_optimised_sequence_stays_out_of_the_scene_and_on_its_supports(run):
     assert fit.max_sink <= FIT_BOUND and fit.max_float <= FIT_BOUND, (fit.max_sink, fit.max_float)
 
 
-def test_the_clean_up_on_worker_processes_gives_the_motions_one_process_gives(run, monkeypatch):
+def test_a_run_on_worker_processes_gives_what_one_process_gives(run, monkeypatch):
     pipe = run[0]
     req = Request.of("sit,stand,walk", seed=4, samples=2, optimise_motion=True)
     spread = pipe.run(req)
     pipe.cache.clear()
     monkeypatch.setenv("SCENEMOTION_WORKERS", "1")
     here = pipe.run(req)
+    for a, b in zip(sum(spread.anchors, []), sum(here.anchors, [])):
+        assert np.array_equal(a.choice.xy, b.choice.xy) and (a.choice.yaw, a.choice.z) == (b.choice.yaw, b.choice.z)
     for a, b in zip(sum(spread.segments, []), sum(here.segments, [])):
         assert np.array_equal(a.trans, b.trans) and np.array_equal(a.rotations, b.rotations)
