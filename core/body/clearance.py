@@ -61,10 +61,10 @@ class ClearanceConfig:
     top_speed: float = 4.0
     calm_depth: float = 0.03  # m: a bend under top_speed is kept if it leaves no foot deeper (see _bend)
     speed: float = 0.0
-    # per m^2 of the second difference of what the bend moves each limb joint: the residual's own smoothness is
-    # in radians, and Adam's first steps turn every joint by its full rate, so a hip and a knee turning against
-    # each other wobbled a lying body's foot 4-6 cm a frame, and held it off what it lay on.
-    accel: float = 0.0
+    # frames between the knots the residual runs straight between (1: each frame its own). Adam's first steps
+    # turn every joint by its full rate, so a bend kept from them wobbled a lying body's foot 4-6 cm from one
+    # frame to the next, and held the body off its sofa.
+    knots: int = 1
     pin: float = 1e3  # per m^2 a standing foot joint moves
     pin_reach: float = 0.06  # m: a foot joint this close to the scene, and no deeper in it than `trigger`, stands on it
     spacing: float = 0.06  # m: half-width of the SDF's central differences (a voxel and a half)
@@ -134,12 +134,6 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
         seq = torch.cat([sides[:1]] * before + [joints] + [sides[-1:]] * after)[:, limbs]
         return seq.diff(dim=0).norm(dim=-1)
 
-    def jolts(joints: torch.Tensor) -> torch.Tensor:  # (W - 2 + sides, L, 3) the second difference of the bend
-        shift = joints[:, limbs] - joints0[:, limbs]
-        rest = torch.zeros_like(shift[:1])  # the unbent frames either side
-        shift = torch.cat([rest] * before + [shift] + [rest] * after)
-        return shift[2:] - 2 * shift[1:-1] + shift[:-2]
-
     with torch.no_grad():
         v0, joints0 = _vertices(trans, base, phenotype)
         feet0, upper0 = joints0[:, feet], joints0[:, UPPER]
@@ -153,8 +147,10 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
         # until it is no deeper than the margin.
         d0 = -sdf(v0)
         allowed = torch.where(d0 > cfg.trigger, cfg.margin, d0.clamp(min=0.0))
-    residual = torch.zeros(len(frames), len(LIMBS), 3, requires_grad=True)
-    opt = torch.optim.Adam([residual], lr=cfg.lr)
+    basis = _blend(len(frames), cfg.knots, bool(before), bool(after))
+    knots = torch.zeros(basis.shape[1], len(LIMBS), 3, requires_grad=True)
+    opt = torch.optim.Adam([knots], lr=cfg.lr)
+    residual = torch.zeros(len(frames), len(LIMBS), 3)
     # The bend kept is the first whose deepest vertex was least deep (no deeper than the margin is as good as
     # out: lifting a body off what it rests on is no better): a limb pulled out of one thing can swing into
     # another later in the descent. Of those that make no limb joint faster than top_speed where it was
@@ -167,6 +163,7 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
     best_foot = calm_foot = np.inf  # how deep the two leave a foot
     mark, since = np.inf, 0  # the depth when it last came out a millimetre, and that step
     for step in range(cfg.max_steps):
+        residual = (basis @ knots.flatten(1)).view(len(frames), len(LIMBS), 3)
         v, joints = _vertices(trans, _bent(base, limbs, residual), phenotype)
         with torch.no_grad():
             s = sdf(v)
@@ -198,13 +195,25 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
         added = torch.relu(moved.diff(dim=0).norm(dim=-1) - cfg.free_speed / fps).square().sum()
         added = added + torch.relu(steps(joints) - top_step)[:, ARMS].square().sum()
         loss = (cfg.depth * inside.square().sum() + cfg.rest * residual.square().sum()
-                + cfg.smooth * accel.square().sum() + cfg.speed * added + cfg.accel * jolts(joints).square().sum()
+                + cfg.smooth * accel.square().sum() + cfg.speed * added
                 + cfg.pin * (pinned * (joints[:, feet] - feet0).square()).sum())
         opt.zero_grad()
         loss.backward()
         opt.step()
     with torch.no_grad():
         return _bent(base, limbs, calm if calm_foot <= max(best_foot, cfg.calm_depth) + 1e-3 else best)
+
+
+def _blend(frames: int, spacing: int, before: bool, after: bool) -> torch.Tensor:
+    """(frames, K) weights interpolating K knots about `spacing` frames apart linearly into each frame; an end
+    with an unbent frame next to it (`before`, `after`) has a knot held at zero on that frame, so the bend
+    eases in from it."""
+    if spacing <= 1 or frames <= 2:
+        return torch.eye(frames)
+    lo, hi = -1.0 * before, frames - 1.0 + after
+    at = torch.linspace(lo, hi, max(2, int(np.ceil((hi - lo) / spacing)) + 1))
+    w = torch.relu(1 - (torch.arange(frames, dtype=torch.float32)[:, None] - at[None]).abs() / (at[1] - at[0]))
+    return w[:, int(before):w.shape[1] - int(after)]
 
 
 def _bent(base: torch.Tensor, joints: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:

@@ -116,12 +116,13 @@ class PostOptConfig:
     # bend from under 2 cm deep: a foot brushing a bed's side 2-2.5 cm deep was left in it. Ten times the
     # anchors' smoothness: an arm bent out of furniture the body walks past swung its wrist 20 cm a frame, and
     # still 15-24 cm a frame past a sofa's end, until what the bend adds to an arm's speed cost beyond 1.5 m/s.
-    # What it adds to a limb joint's acceleration costs too: a lying body's foot shaken 4-6 cm a frame was held
-    # off its sofa (over the 50-run sweep pops 25 -> 22, but feet more than 2 cm under their support 0.06 ->
-    # 0.11 % of frames: a foot dipping under for a frame is now left there rather than jerked out).
+    # The bend runs straight between knots three frames apart: over the 50-run sweep, a limb joint jolted more
+    # than 3 cm/frame^2 by it on 12 frames where it had on 100 (bedroom seed 5), and feet more than 2 cm under
+    # their support 0.059 -> 0.049 % of frames (worst 2.9 -> 2.5 cm). Two frames apart wobbled as much; a cost
+    # on what the bend adds to a joint's acceleration instead left a foot 5 cm in a floor, out of reach.
     lift: LiftConfig = LiftConfig()  # feet over furniture raised onto its top (core.motion.lift_feet)
     limbs: ClearanceConfig = ClearanceConfig(trigger=0.018, margin=0.0, lr=0.04, smooth=2000.0, speed=1e6,
-                                             accel=1e5)
+                                             knots=3)
     # The network flings a hand at up to 7 m/s now and then; an arm faster than this (m/s at the elbow or wrist)
     # is eased towards its average over arm_smooth frames (core.motion.calm_arms).
     arm_speed: float = 4.0

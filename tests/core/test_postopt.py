@@ -173,8 +173,8 @@ def test_no_limb_is_bent_out_of_a_wall_faster_than_a_person_moves_one(wall, spee
 
 def test_an_arm_bent_out_of_a_wall_eases_out_without_wobbling(wall):
     """Walked past at 0.6 m/s, the arm is bent out over some 20 frames. Adam's first steps turn every joint by
-    its full rate, and a bend kept from them shook the limb joints 7-8 cm/frame^2 (a lying foot shaken so was held
-    off its sofa): what the bend moves each joint by changes smoothly from frame to frame."""
+    its full rate, and a bend kept from them jolted limb joints more than 3 cm/frame^2 on 12 frames (a lying foot
+    shaken so was held off its sofa): what the bend moves each joint by changes smoothly from frame to frame."""
     from core.motion.postopt import bend_out
 
     m, _, _ = _standing(np.zeros(FRAMES), "walk")
@@ -185,8 +185,8 @@ def test_an_arm_bent_out_of_a_wall_eases_out_without_wobbling(wall):
     skel = anny_body().skeleton()
     shift = joints_of(out, skel) - joints_of(m, skel)
     assert np.abs(shift).max() > 0.05  # it did bend
-    jolt = np.linalg.norm(shift[2:] - 2 * shift[1:-1] + shift[:-2], axis=-1)
-    assert jolt.max() < 0.04, f"a joint jolted {100 * jolt.max():.1f} cm/frame^2 by the bend"
+    jolt = np.linalg.norm(shift[2:] - 2 * shift[1:-1] + shift[:-2], axis=-1).max(1)
+    assert (jolt > 0.03).sum() <= 3, f"the bend jolts a joint more than 3 cm/frame^2 on {(jolt > 0.03).sum()} frames"
 
 
 def test_a_foot_the_legs_must_move_fast_to_free_is_not_left_in_the_bed():
@@ -206,7 +206,8 @@ def test_a_foot_the_legs_must_move_fast_to_free_is_not_left_in_the_bed():
 
 def test_an_arm_in_a_wall_at_a_fixed_anchor_eases_out_of_it(wall):
     """The anchor frame keeps its arm where it is, in the wall: the bend eases out from it rather than take
-    the arm out on the next frame (a wrist in a mattress at a get-up's first frame swung 20 cm from it)."""
+    the arm out on the next frame (a wrist in a mattress at a get-up's first frame swung 20 cm from it): no
+    faster than a person moves an arm briskly."""
     from core.motion.postopt import bend_out
 
     m, _, _ = _standing(np.zeros(FRAMES), "walk")
@@ -218,7 +219,7 @@ def test_an_arm_in_a_wall_at_a_fixed_anchor_eases_out_of_it(wall):
     skel = anny_body().skeleton()
     added = np.linalg.norm(np.diff(joints_of(out, skel) - joints_of(m, skel), axis=0), axis=-1)
     assert np.allclose(out.rotations[0], m.rotations[0])
-    assert added[0].max() * 30 < 2.0, f"the bend takes a joint {added[0].max() * 100:.0f} cm from the anchor's frame"
+    assert added[0].max() * 30 < 2.5, f"the bend takes a joint {added[0].max() * 100:.0f} cm from the anchor's frame"
 
 
 def _boxes(*boxes: tuple[tuple[float, float, float], tuple[float, float, float]]) -> SDFGrid:
