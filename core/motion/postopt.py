@@ -29,7 +29,9 @@ and a hand or knee may graze furniture. In order:
    the first: the legs the IK re-solved must not be bent back towards the anchor's far into the
    motion, where that lifted both feet off the floor).
 4. calmed arms: an arm the network flings faster than a person moves one (core.motion.calm_arms) is
-   eased towards its average over the neighbouring frames, there only;
+   eased towards its average over the neighbouring frames, there only; and where a joint still moves faster
+   than a person moves one (a foot planted and let go, swung to its next pin), those frames get more time
+   (core.motion.retime, the joints' speed alone), so the motion may come out a few frames longer;
 5. bend-out: a limb still inside the scene (an arm flung into a wall, a shin through a bed's side) is
    bent out of it, joint by joint (core.body.clearance); the ends stay the anchors.
 6. settle: a frame that still floats (the push-out's smoothness trades it against its neighbours) is
@@ -57,6 +59,7 @@ from core.motion.calm_arms import calm_arms
 from core.motion.encoding import PoseAnchor
 from core.motion.heading import walking_weight
 from core.motion.lift_feet import LiftConfig, lift_feet
+from core.motion.retime import retime
 from core.motion.limits import lipschitz_below, rate_limited
 from core.polyline import nearest_on_polyline
 from core.runs import true_runs
@@ -581,7 +584,7 @@ def postoptimise(motion: Motion, sdf: Field | None, start: PoseAnchor | None, en
                  cfg: PostOptConfig = PostOptConfig(), path: np.ndarray | None = None) -> Motion:
     """The clean-up in order: the path corridor (when the planned path is given), push-out (when an
     SDF is given), foot planting, feet onto the furniture they are over (with an SDF), exact ends, calmed
-    arms, bend-out and settle (with an SDF)."""
+    arms, more time where a joint is still too fast, bend-out and settle (with an SDF)."""
     out = match_ends(motion, start, end, cfg.blend)
     if path is not None:
         out = keep_to_path(out, path, sdf, cfg)
@@ -593,6 +596,9 @@ def postoptimise(motion: Motion, sdf: Field | None, start: PoseAnchor | None, en
     if sdf is not None and cfg.repush:
         out = push_out(out, sdf, cfg)
     out = calm_arms(match_ends(out, start, end, cfg.final_blend), cfg.arm_speed, cfg.arm_smooth)
+    # After the bend-out, retiming would interpolate across its bends: a foot passing between two bent poses
+    # went 6.6 cm into the floor.
+    out = retime(out, limbs_only=True)
     if sdf is None:
         return out
     return settle(bend_out(out, sdf, start is not None, end is not None, cfg), sdf, cfg)

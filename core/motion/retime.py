@@ -36,11 +36,13 @@ SITTING, LYING = math.radians(30.0), math.radians(60.0)
 PACE_SMOOTH = 0.2  # s: sigma over which the slowing eases in and out (no visible change of pace)
 
 
-def _pace(motion: Motion) -> np.ndarray:
+def _pace(motion: Motion, limbs_only: bool) -> np.ndarray:
     """(T-1,) how many frames each of the motion's frame steps needs (1 where it is quick enough)."""
     fps = motion.fps
     joints = joints_of(motion, anny_body().skeleton(motion.phenotype))
     limbs = np.linalg.norm(np.diff(joints, axis=0), axis=-1).max(1) * fps / LIMB_SPEED
+    if limbs_only:
+        return _eased(np.maximum(limbs, 1.0), fps)
     rise = np.abs(np.diff(motion.trans[:, 2].astype(np.float64))) * fps / RISE_SPEED
     trunk = joints[:, INDEX["neck"]] - joints[:, INDEX["pelvis"]]
     trunk /= np.linalg.norm(trunk, axis=1, keepdims=True)
@@ -49,8 +51,12 @@ def _pace(motion: Motion) -> np.ndarray:
     lying = np.clip((np.maximum(lean[1:], lean[:-1]) - SITTING) / (LYING - SITTING), 0.0, 1.0)
     travel = np.linalg.norm(np.diff(motion.trans[:, :2].astype(np.float64), axis=0), axis=1)
     slide = lying * travel * fps / SLIDE_SPEED
-    need = np.maximum.reduce([np.ones(len(limbs)), limbs, rise, tilt, slide])
-    # The widest need over the smoothing's reach first, so the smoothing widens a peak rather than lowering it.
+    return _eased(np.maximum.reduce([np.ones(len(limbs)), limbs, rise, tilt, slide]), fps)
+
+
+def _eased(need: np.ndarray, fps: float) -> np.ndarray:
+    """The per-step `need` eased in and out over PACE_SMOOTH: the widest need over the smoothing's reach first,
+    so the smoothing widens a peak rather than lowering it."""
     sigma = PACE_SMOOTH * fps
     return np.maximum(gaussian_filter1d(maximum_filter1d(need, int(2 * sigma) + 1), sigma), 1.0)
 
@@ -74,18 +80,21 @@ def _resample(motion: Motion, times: np.ndarray) -> Motion:
     contacts = None
     if motion.contacts is not None:
         contacts = (1 - f)[:, None] * motion.contacts[i] + f[:, None] * motion.contacts[i + 1]
-    return replace(motion, trans=trans, rotations=rotations, contacts=contacts, actions=None)
+    actions = None if motion.actions is None else np.asarray(motion.actions)[np.rint(times).astype(int)]
+    return replace(motion, trans=trans, rotations=rotations, contacts=contacts, actions=actions)
 
 
-def retime(motion: Motion, passes: int = 2) -> Motion:
+def retime(motion: Motion, passes: int = 2, limbs_only: bool = False) -> Motion:
     """`motion` slowed down wherever it moves faster than a person (module doc); a few `passes`, as the
     smoothing of one leaves a little of a sharp peak. Each pass's clock is read back onto the original's, so
-    the frames are interpolated once, from the network's own."""
+    the frames are interpolated once, from the given ones. `limbs_only` judges the joints' speed alone: the
+    clean-up's pops (a foot planted and let go, a leg bent out of a bed) in a motion whose pelvis and trunk
+    were timed already."""
     if len(motion) < 3:
         return motion
     out, times = motion, np.arange(len(motion), dtype=np.float64)
     for _ in range(passes):
-        pace = _pace(out)
+        pace = _pace(out, limbs_only)
         if pace.max() <= 1.0 + 1e-6:
             break
         clock = np.concatenate([[0.0], np.cumsum(pace)])  # each frame's time in the slowed motion

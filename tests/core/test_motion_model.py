@@ -118,7 +118,7 @@ def test_postopt_matches_the_anchors(trained, motions):
     anchors = joints_of(replace(out, trans=np.stack([start.trans, end.trans]),
                                 rotations=np.stack([start.rotations, end.rotations]), actions=None, contacts=None), skel)
     assert np.linalg.norm(j[[0, -1]] - anchors, axis=-1).max() < 0.02
-    assert len(out) == len(m) and np.isfinite(out.rotations).all()
+    assert len(out) >= len(m) and np.isfinite(out.rotations).all()  # a joint too fast is given more frames
 
 
 def test_raw_output_is_held_to_the_anchors(trained, motions):

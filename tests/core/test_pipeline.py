@@ -146,5 +146,8 @@ def test_a_run_on_worker_processes_gives_what_one_process_gives(run, monkeypatch
     here = pipe.run(req)
     for a, b in zip(sum(spread.anchors, []), sum(here.anchors, [])):
         assert np.array_equal(a.choice.xy, b.choice.xy) and (a.choice.yaw, a.choice.z) == (b.choice.yaw, b.choice.z)
+    # A worker runs torch on one thread, this process on several: their sums can differ in the last bit, and
+    # the clean-up's retiming carries that into where its frames fall.
     for a, b in zip(sum(spread.segments, []), sum(here.segments, [])):
-        assert np.array_equal(a.trans, b.trans) and np.array_equal(a.rotations, b.rotations)
+        assert len(a) == len(b) and np.allclose(a.trans, b.trans, atol=1e-6)
+        assert np.allclose(a.rotations, b.rotations, atol=1e-5)

@@ -1,5 +1,6 @@
 """Slowing the network's rushes: a sit that drops like a stone takes the time a person takes, along the
-same course, with the same ends; a motion at a person's pace is left exactly as it is."""
+same course, with the same ends; a motion at a person's pace is left exactly as it is; after the clean-up, a
+joint it snaps faster than a person moves one is given the time, and nothing else is judged."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ from scipy.spatial.transform import Rotation
 from core.body.anny_body import anny_body
 from core.body.skeleton import standing_root
 from core.data.motion import Motion
-from core.motion.retime import RISE_SPEED, SLIDE_SPEED, retime
+from core.metrics.physical import joints_of
+from core.motion.retime import LIMB_SPEED, RISE_SPEED, SLIDE_SPEED, retime
 
 FPS = 30.0
 
@@ -74,3 +76,19 @@ def test_an_upright_body_walks_on_at_its_own_pace():
     m = _travelling(5.0, 1.4)
     out = retime(m)
     assert len(out) == len(m) and np.array_equal(out.trans, m.trans)
+
+
+def test_after_the_clean_up_a_snapped_joint_gets_the_time_and_nothing_else_is_judged():
+    m = _dropping()  # the pelvis drops at 3.4 m/s, which only the whole retime judges
+    assert len(retime(m, limbs_only=True)) == len(m) and len(retime(m)) > len(m)
+    # A leg the clean-up swings through 20 cm in one frame (a foot planted and let go): the knee, and so the
+    # foot below it, turned 40 degrees between two frames.
+    rot = m.rotations.copy()
+    rot[:, 0] = m.rotations[0, 0]
+    rot[31:, 4] = Rotation.from_euler("x", 40, degrees=True).as_rotvec()
+    snapped = Motion(np.repeat(m.trans[:1], len(m), axis=0), rot, FPS, contacts=m.contacts)
+    out = retime(snapped, limbs_only=True)
+    skel = anny_body().skeleton()
+    step = np.linalg.norm(np.diff(joints_of(out, skel), axis=0), axis=-1).max() * FPS
+    assert step <= LIMB_SPEED * 1.1, f"a joint still moves at {step:.1f} m/s"
+    assert np.array_equal(out.rotations[[0, -1]], snapped.rotations[[0, -1]])
