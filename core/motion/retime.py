@@ -8,7 +8,7 @@ TILT_SPEED, a body lying back travelling faster than SLIDE_SPEED), those frames 
 easing in and out over PACE_SMOOTH: the motion is resampled along its own course, so the poses, the
 pelvis's track, the predicted contacts and both end frames (the anchors) stay the network's, and only the
 timing changes. The motion gets longer by what the slowing adds; where nothing rushes it is returned as it
-is.
+is. The clean-up (core.motion.postopt) retimes its own result again, judging the joints' speed alone.
 """
 
 from __future__ import annotations
