@@ -21,7 +21,8 @@ from core.metrics.table import Table
 ACTIONS = "lie,sit,stand,walk,squat"
 WITHOUT_LIE = {"office": "sit,stand,walk,squat,sit"}  # no bed or sofa to lie on
 COLUMNS = ["motions", "frames", "pops", "pops of swinging feet", "spins", "teleports", "feet > 2 cm (%)",
-           "feet under, worst (cm)", "walks", "step (m) median", "step (m) worst", "cadence (/s) median",
+           "feet under, worst (cm)", "floating (frames)", "floating, worst (cm)", "walks", "step (m) median",
+           "step (m) worst", "cadence (/s) median",
            "cadence (/s) worst", "planted (%) median", "planted (%) worst", "walks planted < 95 %",
            "skate (cm/frame) mean", "skate (cm/frame) worst", "facing p95 (deg) worst", "walks facing > 25 deg",
            "pelvis jerk (m/s3) median",
@@ -60,7 +61,9 @@ def row(reports: list[MotionQuality]) -> list[float]:
             sum(int(q.stride_pops.sum()) for q in reports), sum(int(q.spins.sum()) for q in reports),
             sum(int(q.teleports.sum()) for q in reports),
             100 * sum(int(q.sinks.sum()) for q in reports) / max(frames, 1),
-            100 * max((float(q.feet_under.max(initial=0.0)) for q in reports), default=0.0), len(walks),
+            100 * max((float(q.feet_under.max(initial=0.0)) for q in reports), default=0.0),
+            sum(int(q.floats.sum()) for q in reports),
+            100 * max((float(q.body_over.max(initial=0.0)) for q in reports), default=0.0), len(walks),
             med(s.step_length for s in walks), _worst([s.step_length for s in walks], *b.step_length) if b else nan,
             med(s.cadence for s in walks), _worst([s.cadence for s in walks], *b.cadence) if b else nan,
             100 * med(s.planted_share for s in walks), 100 * ext([s.planted_share for s in walks], min),
@@ -119,6 +122,7 @@ def quality_table(scenes: int = 5, samples: int = 10, seed: int = 0,
              "worst: the value furthest outside its bound" + (
                  f" (step {b.step_length[0]}-{b.step_length[1]} m, cadence {b.cadence[0]}-{b.cadence[1]} /s)" if b
                  else "") + "; feet > 2 cm: share of frames with a foot vertex more than 2 cm under its support; "
+             "floating: frames whose trunk and legs are all more than 15 cm over what is under them; "
              "falls: transitions whose pelvis drops faster than a person sits; cut off: transitions that do not "
              "settle before the motion ends; pops of swinging feet: those of a foot swinging in a walking "
              "stretch; walks planted < 95 % and walks facing > 25 deg: the walking stretches with a planted foot "

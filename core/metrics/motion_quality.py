@@ -2,10 +2,12 @@
 (forward kinematics of the SMPL-22 skeleton, what a BVH holds) and its skinned mesh.
 
 Per frame: the largest joint displacement (a *pop*), the root's turn (a *spin*), the pelvis's
-displacement (a *teleport*), and how far the feet and the body are *under what supports them*. That
-depth is measured from above: the floor's top surface as a height field (so a point under a floor
-slab of any thickness is under the floor, which a signed distance cannot see once it is past the
-slab's middle) plus the scene's signed distance for everything thick (seats, mattresses, walls).
+displacement (a *teleport*), how far the feet and the body are *under what supports them*, and how high
+the trunk and legs are over what is under them (a body *floating*: a hand on a sofa's back does not hold up
+a body lying flat in the air). That depth is measured from above: the floor's top surface as a height
+field (so a point under a floor slab of any thickness is under the floor, which a signed distance cannot
+see once it is past the slab's middle) plus the scene's signed distance for everything thick (seats,
+mattresses, walls).
 
 Per walking stretch (the pelvis faster than WALK_SPEED for at least STRETCH_SECONDS): speed, step
 length, cadence, the share of frames with a planted foot, how fast the lower foot slides while it is
@@ -43,6 +45,9 @@ class QualityBounds:
     teleport_speed: float = 3.0  # m/s of the pelvis: 10 cm in one frame at 30 fps, faster than any walk
     feet_under: float = 0.02  # m a foot vertex may be under what supports it on a few frames...
     feet_under_max: float = 0.03  # ...and on none beyond this
+    # m the trunk and legs may all be over what is under them: nobody here jumps, and hands hold a body up only
+    # low over the floor (the real face-down get-up's trunk and legs are up to 10 cm over it on its hands)
+    float_max: float = 0.15
     fall_speed: float = 2.0  # m/s the pelvis may drop at (the real get-ups reach 1.6): faster is a fall
     step_length: tuple[float, float] = (0.5, 0.8)  # m, real walking
     cadence: tuple[float, float] = (1.5, 2.1)  # steps/s
@@ -67,6 +72,7 @@ UPRIGHT_MARGIN = 0.03  # m under its walking height (or highest) nearby that a p
 UPRIGHT_SECONDS = 8.0
 TOP_SECONDS = 1.0  # s next to the upright frame at which a sit-down starts (a stand-up ends) searched for its top
 REST_SECONDS = 0.2  # s a settled body rests before its motion ends (else it is cut off mid-way)
+OVER_EVERY = 4  # every this many of the trunk's and legs' scoring vertices are traced down to what is under them
 STILL = 0.05  # m every joint stays within of its rest position while a body has not started to get up
 FEET = {"left": ("left_ankle", "left_foot"), "right": ("right_ankle", "right_foot")}  # ankle, then ball
 SWING_JOINTS = [INDEX[j] for side in FEET.values() for j in side]
@@ -112,6 +118,7 @@ class MotionQuality:
     pelvis_step: np.ndarray  # (T,) m
     feet_under: np.ndarray  # (T,) m the deepest foot vertex is under what supports it
     body_under: np.ndarray  # (T,) m the same over every vertex
+    body_over: np.ndarray  # (T,) m the lowest of the trunk and legs is over what is straight under it (to 1 m)
     planted: np.ndarray  # (T, 2) left and right foot planted
     stretches: list[WalkStretch]
     transitions: list[Transition]
@@ -146,6 +153,10 @@ class MotionQuality:
     def sinks(self) -> np.ndarray:
         return self.feet_under > self.bounds.feet_under
 
+    @property
+    def floats(self) -> np.ndarray:
+        return self.body_over > self.bounds.float_max
+
     def failures(self) -> list[str]:
         """One sentence per bound this motion breaks (empty: natural by every measure here)."""
         b, out = self.bounds, []
@@ -155,6 +166,9 @@ class MotionQuality:
         if self.sinks.mean() > 0.005 or self.feet_under.max(initial=0.0) > b.feet_under_max:
             out.append(f"feet under their support on {100 * self.sinks.mean():.1f} % of frames, "
                        f"{100 * self.feet_under.max(initial=0.0):.1f} cm at worst")
+        if self.floats.any():
+            out.append(f"the trunk and legs held up by nothing on {int(self.floats.sum())} frames, first at frame "
+                       f"{int(np.argmax(self.floats))}, {100 * self.body_over.max():.0f} cm up at worst")
         for s in self.stretches:
             checks = (("step length", s.step_length, b.step_length, "m"), ("cadence", s.cadence, b.cadence, "steps/s"))
             for name, v, (lo, hi), unit in checks:
@@ -195,6 +209,7 @@ class MotionQuality:
                              "max": pct(self.feet_under, 100)},
             "frames_feet_under_2cm": int(self.sinks.sum()),
             "body_under_max_m": pct(self.body_under, 100),
+            "floating_frames": int(self.floats.sum()), "body_over_max_m": pct(self.body_over, 100),
             "walking": [clean(asdict(s)) for s in self.stretches],
             "transitions": [clean(asdict(t)) for t in self.transitions],
             "failures": self.failures(),
@@ -208,9 +223,12 @@ def _foot_vertices() -> np.ndarray:
     return np.flatnonzero(anny_body().foot_vertices("scoring"))
 
 
-def _under(motion: Motion, support: Support, batch: int = 128) -> tuple[np.ndarray, np.ndarray]:
+def _under(motion: Motion, support: Support, batch: int = 128) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(T,) each: how deep the feet and the body are under what supports them, and how high the lowest of
+    the trunk and legs (every OVER_EVERY-th vertex) is over what is under it."""
     feet = _foot_vertices()
-    out_feet, out_body = [], []
+    carried = np.flatnonzero(~anny_body().arm_vertices("scoring"))[::OVER_EVERY]
+    out_feet, out_body, out_over = [], [], []
     with torch.no_grad():
         for a in range(0, len(motion), batch):
             frames = np.arange(a, min(a + batch, len(motion)))
@@ -218,7 +236,8 @@ def _under(motion: Motion, support: Support, batch: int = 128) -> tuple[np.ndarr
             d = support.depth(v)
             out_feet.append(d[:, feet].max(1))
             out_body.append(d.max(1))
-    return np.concatenate(out_feet), np.concatenate(out_body)
+            out_over.append(support.height_over(v[:, carried]).min(1))
+    return np.concatenate(out_feet), np.concatenate(out_body), np.concatenate(out_over)
 
 
 def _root_turn(motion: Motion) -> np.ndarray:
@@ -417,11 +436,11 @@ def motion_quality(motion: Motion, support: Support | None = None,
     joints = joints_of(motion, skeleton)
     grounded = dict(zip(FOOT_JOINTS, grounded_heights(skeleton, stand)))
     feet_h, planted, feet_v = _feet(joints, grounded, support, motion.fps)
-    feet_under, body_under = _under(motion, support)
+    feet_under, body_under, body_over = _under(motion, support)
     pelvis_z = motion.trans[:, 2].astype(np.float64) - np.nan_to_num(support.floor_at(motion.trans[:, :2]), nan=0.0)
     walks = _walks(motion)
     stretches = [_stretch(motion, joints, a, b, feet_h, planted, feet_v, pelvis_z, stand) for a, b in walks]
     return MotionQuality(motion.fps, *_steps(joints), _root_turn(motion), _steps(motion.trans.astype(np.float64))[0],
-                         feet_under, body_under, planted, stretches,
+                         feet_under, body_under, body_over, planted, stretches,
                          _transitions(motion, joints, pelvis_z, run_flags(walks, len(motion)),
                                       feet_h.min(1) < ON_FLOOR), bounds)

@@ -47,8 +47,8 @@ from core.motion.model import MotionModel
 from core.motion.postopt import postoptimise
 
 ROWS = {"procedural": "Procedural baseline", "ours_star": "Ours*", "ours": "Ours"}
-QUALITY = ("Pops /1k frames", "Spins /1k frames", "Feet under 2 cm (%)", "Step (m)", "Cadence (/s)",
-           "Planted (%)", "Skate (cm/frame)", "Facing p95 (deg)", "Pelvis jerk (m/s3)")
+QUALITY = ("Pops /1k frames", "Spins /1k frames", "Feet under 2 cm (%)", "Floating (%)", "Step (m)",
+           "Cadence (/s)", "Planted (%)", "Skate (cm/frame)", "Facing p95 (deg)", "Pelvis jerk (m/s3)")
 FIGURES = ("FD", "APD", "FD walk (real)", "Non-collision", "Contact", "Foot skate (cm)", "End error (cm)", *QUALITY)
 COLUMNS = [f"{c} {o}" for o in ("w/o opt", "w/ opt") for c in FIGURES]
 COLLISION_TOLERANCE = 0.02  # m a vertex may be inside the scene and still count as not colliding
@@ -205,6 +205,7 @@ def quality_figures(reports: list[MotionQuality]) -> list[float]:
     return [1000 * sum(int(q.pops.sum()) for q in reports) / frames,
             1000 * sum(int(q.spins.sum()) for q in reports) / frames,
             100 * sum(int(q.sinks.sum()) for q in reports) / frames,
+            100 * sum(int(q.floats.sum()) for q in reports) / frames,
             median(s.step_length for s in stretches), median(s.cadence for s in stretches),
             100 * median(s.planted_share for s in stretches),
             100 * median(s.skate for s in stretches) / (reports[0].fps if reports else 30.0),

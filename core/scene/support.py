@@ -95,6 +95,22 @@ class Support:
         values = torch.minimum(sdf.values, torch.from_numpy(over.astype(np.float32)))
         return SDFGrid(sdf.origin, sdf.voxel, values)
 
+    def height_over(self, points: np.ndarray, reach: float = 1.0, step: float = 0.01) -> np.ndarray:
+        """(...) metres each of (..., 3) points is above the first surface straight under it (what could hold
+        it up), up to `reach`; 0 inside something. Traced down in steps of the distance to the nearest surface
+        (never through one), at least `step`: a point beside a sofa's back is near the back but far above the
+        floor it would fall to."""
+        with torch.no_grad():
+            p = torch.from_numpy(np.asarray(points, np.float32)).clone()
+            top = p[..., 2].clone()
+            for _ in range(int(np.ceil(reach / step))):
+                gap = self(p)
+                done = gap <= step / 2
+                if bool(done.all()) or bool((top - p[..., 2] >= reach).all()):
+                    break
+                p[..., 2] -= torch.where(done, torch.zeros_like(gap), gap.clamp(min=step))
+            return np.clip((top - p[..., 2]).numpy(), 0.0, reach)
+
     def depth(self, points: np.ndarray) -> np.ndarray:
         """(...) metres each of (..., 3) points is under what supports it (0 when it is not)."""
         with torch.no_grad():

@@ -84,6 +84,37 @@ def test_a_brisk_walks_swinging_feet_are_told_from_other_pops():
     assert q.pops[40] and not q.stride_pops[40]
 
 
+def test_a_point_beside_a_sofas_back_is_as_high_over_what_is_under_it_as_over_the_floor():
+    """Its distance to the nearest surface is a centimetre; straight down there is nothing until the floor."""
+    from core.scene.sdf_grid import SDFGrid
+
+    lo, voxel, shape = np.array([-1.0, -1.0, -0.2]), 0.04, (51, 51, 41)
+    x, y, z = np.meshgrid(*(lo[i] + voxel * np.arange(shape[i]) for i in range(3)), indexing="ij")
+    q = np.stack([np.abs(x) - 0.2, np.abs(y) - 0.2, np.abs(z - 0.4) - 0.4], -1)  # a box 0.8 m tall
+    box = np.linalg.norm(np.maximum(q, 0), axis=-1) + np.minimum(q.max(-1), 0)
+    sdf = SDFGrid(torch.tensor(lo, dtype=torch.float32), voxel, torch.from_numpy(box.astype(np.float32)))
+    support = Support(np.zeros((41, 41), np.float32), np.array([-1.0, -1.0]), 0.05, sdf)
+    h = support.height_over(np.array([[0.21, 0.0, 0.6], [0.0, 0.0, 0.9], [0.0, 0.0, 0.5]]))
+    assert h == pytest.approx([0.6, 0.1, 0.0], abs=0.015)
+
+
+def test_a_body_lying_flat_in_the_air_floats_though_a_hand_touches_something():
+    """Living room seed 7 got up from the sofa lying flat a metre up, one hand on the sofa's back, and nothing
+    in the report saw it. The trunk and legs must rest on something; a hand on the floor does not hold them."""
+    support = Support.of_scene(_slab_scene(0.05), None)
+    assert motion_quality(_standing(), support).floats.sum() == 0
+    lying = _standing(30)
+    tipped = Rotation.from_rotvec([np.pi / 2, 0.0, 0.0]) * Rotation.from_rotvec(lying.rotations[0, 0])
+    lying.rotations[:, 0] = tipped.as_rotvec()
+    lying.rotations[:, 16] = Rotation.from_euler("y", -80, degrees=True).as_rotvec()  # the left arm hangs down
+    with torch.no_grad():
+        v = anny_body().forward(lying.pose([0]), topology="scoring").vertices[0].numpy()
+    lying.trans[:, 2] += 0.01 - v[anny_body().arm_vertices("scoring"), 2].min()  # the hand 1 cm over the floor
+    report = motion_quality(lying, support)
+    assert report.floats.all() and report.body_over.min() > 0.2, report.body_over.min()
+    assert any("held up by nothing" in f for f in report.failures())
+
+
 def test_the_real_walks_meet_the_walking_bounds():
     clips = reference_clips()
     for name in ("walk", "walker_walk_forward"):
@@ -95,7 +126,7 @@ def test_the_real_walks_meet_the_walking_bounds():
         assert b.cadence[0] <= s.cadence <= b.cadence[1], (name, s)
         assert s.planted_share >= b.planted_share, (name, s)
         assert s.skate / FPS <= b.skate and s.facing_p95 <= b.facing_p95, (name, s)
-        assert q.pops.sum() == q.spins.sum() == q.teleports.sum() == 0, name
+        assert q.pops.sum() == q.spins.sum() == q.teleports.sum() == q.floats.sum() == 0, name
 
 
 def test_a_gliding_walk_fails_where_a_real_one_passes():
@@ -112,6 +143,7 @@ def test_a_get_up_is_timed_from_the_first_movement_to_standing():
     (t,) = q.transitions
     assert t.kind == "get-up" and t.settled
     assert 1.5 < t.seconds < 3.5 and t.fall_speed < q.bounds.fall_speed
+    assert not q.floats.any(), "a person pushing up on the hands is held up by them, low over the floor"
 
 
 def test_a_sit_down_after_a_walk_lower_than_standing_is_timed_from_the_walk():

@@ -16,7 +16,8 @@ def test_table3_small(tmp_path):
     encoder = load_checkpoint(tmp_path / "e.pt", MotionEncoder).model
     table = table3(scenes=1, samples=2, per_scene=1, model=model, encoder=encoder)
     assert list(table.rows) == [*ROWS.values(), "Real clips (reference)"] and table.columns == COLUMNS
-    walking = tuple(f"{c} " for c in QUALITY[3:])  # medians over walking stretches: none in a short quick motion
+    # medians over walking stretches: none in a short quick motion
+    walking = tuple(f"{c} " for c in QUALITY[QUALITY.index("Step (m)"):])
     for name in ROWS.values():
         # A quick model's FD may have too few 2 s windows for a covariance (NaN); the rest must be numbers.
         assert all(math.isfinite(v) for c, v in zip(COLUMNS, table.rows[name])
