@@ -52,7 +52,7 @@ class FrameMarks:
 
     contact: np.ndarray  # (T, 2) left, right foot planted (on the ground and not sliding)
     inside: np.ndarray  # (T,) colliding or sunk beyond core.metrics.scene_fit's bounds
-    floating: np.ndarray  # (T,) floating beyond them
+    floating: np.ndarray  # (T,) floating beyond them, or held up by nothing (the motion-quality report's)
     jolts: np.ndarray  # (T,) a pop, spin or teleport (core.metrics.motion_quality's bounds)
 
     @property
@@ -75,7 +75,7 @@ def _frame_marks(result: Result, support) -> FrameMarks:
 
     fit = scene_fit(result.motion, support, step=1)
     q = motion_quality(result.motion, support)
-    return FrameMarks(q.planted, fit.inside, fit.floating, q.pops | q.spins | q.teleports)
+    return FrameMarks(q.planted, fit.inside, fit.floating | q.floats, q.pops | q.spins | q.teleports)
 
 
 @dataclass(frozen=True)
