@@ -59,8 +59,8 @@ from core.motion.calm_arms import calm_arms
 from core.motion.encoding import PoseAnchor
 from core.motion.heading import walking_weight
 from core.motion.lift_feet import LiftConfig, lift_feet
-from core.motion.retime import retime
 from core.motion.limits import lipschitz_below, rate_limited
+from core.motion.retime import retime
 from core.polyline import nearest_on_polyline
 from core.runs import true_runs
 from core.scene.sdf_grid import Field

@@ -88,7 +88,7 @@ def retime(motion: Motion, passes: int = 2, limbs_only: bool = False) -> Motion:
     """`motion` slowed down wherever it moves faster than a person (module doc); a few `passes`, as the
     smoothing of one leaves a little of a sharp peak. Each pass's clock is read back onto the original's, so
     the frames are interpolated once, from the given ones. `limbs_only` judges the joints' speed alone: the
-    clean-up's pops (a foot planted and let go, a leg bent out of a bed) in a motion whose pelvis and trunk
+    clean-up's pops (a foot planted and let go, swung to its next pin) in a motion whose pelvis and trunk
     were timed already."""
     if len(motion) < 3:
         return motion
