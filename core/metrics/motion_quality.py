@@ -72,7 +72,6 @@ UPRIGHT_MARGIN = 0.03  # m under its walking height (or highest) nearby that a p
 UPRIGHT_SECONDS = 8.0
 TOP_SECONDS = 1.0  # s next to the upright frame at which a sit-down starts (a stand-up ends) searched for its top
 REST_SECONDS = 0.2  # s a settled body rests before its motion ends (else it is cut off mid-way)
-OVER_EVERY = 4  # every this many of the trunk's and legs' scoring vertices are traced down to what is under them
 STILL = 0.05  # m every joint stays within of its rest position while a body has not started to get up
 FEET = {"left": ("left_ankle", "left_foot"), "right": ("right_ankle", "right_foot")}  # ankle, then ball
 SWING_JOINTS = [INDEX[j] for side in FEET.values() for j in side]
@@ -225,9 +224,10 @@ def _foot_vertices() -> np.ndarray:
 
 def _under(motion: Motion, support: Support, batch: int = 128) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(T,) each: how deep the feet and the body are under what supports them, and how high the lowest of
-    the trunk and legs (every OVER_EVERY-th vertex) is over what is under it."""
+    the trunk and legs is over what is under it (every vertex: one in four missed those that touched, and read
+    apartment seed 7's body, getting up from its bed, 35 cm up)."""
     feet = _foot_vertices()
-    carried = np.flatnonzero(~anny_body().arm_vertices("scoring"))[::OVER_EVERY]
+    carried = ~anny_body().arm_vertices("scoring")
     out_feet, out_body, out_over = [], [], []
     with torch.no_grad():
         for a in range(0, len(motion), batch):
