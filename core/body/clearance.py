@@ -150,14 +150,13 @@ def _bend(trans: torch.Tensor, base: torch.Tensor, frames: np.ndarray, total: in
     basis = _blend(len(frames), cfg.knots, bool(before), bool(after))
     knots = torch.zeros(basis.shape[1], len(LIMBS), 3, requires_grad=True)
     opt = torch.optim.Adam([knots], lr=cfg.lr)
-    residual = torch.zeros(len(frames), len(LIMBS), 3)
     # The bend kept is the first whose deepest vertex was least deep (no deeper than the margin is as good as
     # out: lifting a body off what it rests on is no better): a limb pulled out of one thing can swing into
     # another later in the descent. Of those that make no limb joint faster than top_speed where it was
     # slower, unless that leaves a foot deeper than calm_depth where the other does not: the speed's cost alone
     # still let a wrist out of a wall swing 16-18 cm a frame, a pop, and an arm a few frames in a wall is the
     # lesser fault; a foot left 23 cm in a bed for 50 frames is not.
-    deepest, best = np.inf, residual.detach().clone()
+    deepest, best = np.inf, torch.zeros(len(frames), len(LIMBS), 3)
     calm_deepest, calm = np.inf, best
     foot = torch.from_numpy(anny_body().foot_vertices())
     best_foot = calm_foot = np.inf  # how deep the two leave a foot
