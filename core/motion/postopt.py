@@ -16,10 +16,13 @@ and a hand or knee may graze furniture. In order:
    foot swings from one pin to the next, raised in an arc (a network that glides a foot still says when
    it is down: the steps are its own; where it has both feet up, the foot that stood last stands on until the
    other comes down), and the leg is re-solved with the analytic leg IK (core.data.legik), swinging from where
-   it is. A stance has one place for heel and ball; a standing foot is on the floor, never in it (its ball and
-   toes pitched up as far as that takes); the pelvis sinks a little where a standing foot would be out of the
-   leg's reach, and a foot the hip has walked on from rolls onto its ball, heel up, as a person's does pushing
-   off. The end frames (the anchors) keep their legs, and the change eases in from them.
+   it is. When and where each foot stands is core.motion.stances': a stance has one place for heel and ball,
+   moved along a walking body's travel where the leg would not reach it, and while it walks one foot always
+   stands (the coming one lands earlier, or the going one stays on its ball). A standing foot is on the
+   floor, never in it (its ball and toes pitched up as far as that takes); the pelvis sinks a little where a
+   standing foot would be out of the leg's reach, and a foot the hip has walked on from rolls onto its ball,
+   heel up, as a person's does pushing off. The end frames (the anchors) keep their legs, and the change
+   eases in from them.
    A foot over furniture stands on its top rather than in it, and steps off its edge (core.motion.lift_feet):
    getting up from a bed, the network sweeps the legs down through the mattress.
    After planting, a second push-out (the same, from the planted pose) takes out what the re-solved
@@ -54,13 +57,15 @@ from core.body.clearance import ClearanceConfig, back_towards_body, clear_limbs,
 from core.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from core.data.legik import Leg, flat_ankle_height, kept_above, knee_bend, leg_ik, turn_towards
 from core.data.motion import Motion
-from core.metrics.physical import CONTACT_TOLERANCE, FOOT_JOINTS
+from core.metrics.physical import CONTACT_TOLERANCE, FOOT_JOINTS, trunk_upright
 from core.motion.calm_arms import calm_arms
 from core.motion.encoding import PoseAnchor
 from core.motion.heading import walking_weight
 from core.motion.lift_feet import LiftConfig, lift_feet
 from core.motion.limits import lipschitz_below, rate_limited
 from core.motion.retime import retime
+from core.motion.stances import (Reach, Stances, hand_over, horizontal_speed, let_go, one_foot_down,
+                                  stance_frames)
 from core.polyline import nearest_on_polyline
 from core.runs import true_runs
 from core.scene.sdf_grid import Field
@@ -113,6 +118,9 @@ class PostOptConfig:
     foot_speed: float = 2.0  # m/s a foot may always move at (setting off, turning on the spot)
     drop_max: float = 0.05  # m the pelvis may sink so that its standing feet reach the floor (see plant_feet)
     reach: float = 0.97  # of the leg's length: the farthest from its hip a planted ankle is held
+    # m a walking stance's place may move along the hip's travel so that the leg reaches it (core.motion.stances):
+    # the network's stances span up to 0.9 m of the hip's travel (5 % of them), a leg 0.7 m at most.
+    shift: float = 0.3
     # A motion's deep vertices come all the way out (what that lifts off its support the settle lowers again);
     # an anchor's keep the margin, as nothing settles it after. Twice the anchors' step: an upper arm pressed
     # into a mattress next to the shoulder, its pivot, came out too slowly to get under 3 cm. A motion's frames
@@ -290,69 +298,6 @@ def push_out(motion: Motion, sdf: Field, cfg: PostOptConfig) -> Motion:
     return replace(motion, trans=motion.trans + d)
 
 
-def _let_go(points: np.ndarray, low: np.ndarray, drift: float, step: float, busy: np.ndarray) -> np.ndarray:
-    """(N,) the frames a foot is let go of to be planted afresh: wherever a run of its `low` frames has
-    drifted `drift` from where its piece began (`points`, (N, 3), its ankle), a gap of about `drift` at
-    `step` m a frame, rather than a pin that jumps (a foot the network glides along the floor is otherwise
-    dragged back). Never while the other foot is let go (`busy`, (N,)): it waits until that one is down,
-    or a body gliding on both feet would be let go of both at once and fly."""
-    out = np.zeros(len(low), bool)
-    n = max(3, int(np.ceil(drift / step)))
-    for a, b in true_runs(low):
-        first = a
-        for f in range(a + 1, b):
-            lo, hi = max(f - n // 2, a + 1), min(f + n - n // 2, b - 1)
-            gone = np.linalg.norm(points[f, :2] - points[first, :2])
-            if gone > drift and not busy[lo:hi].any():
-                # A foot that waited has further to go: its gap lasts longer, up to the other's next let-go.
-                end = min(lo + max(n, int(np.ceil(gone / step))), b - 1)
-                end = lo + int(np.argmax(busy[lo:end])) if busy[lo:end].any() else end
-                out[lo:end] = True
-                first = f
-    return out
-
-
-def _foot_pins(ankle: np.ndarray, toe: np.ndarray, ankle_low: np.ndarray, toe_low: np.ndarray,
-               cfg: PostOptConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per-frame pinned xy of a foot's ankle and ball and how strongly each is pinned (1 in stance, easing
-    off). A stance (heel or ball down, or both) has one place: where the foot lies flat in it (where it
-    never does, where each joint is down). Pinned apart, the heel's place and the ball's were up to 15 cm
-    out of line, and the foot slid from one to the other as the heel came up. A stance that holds the first
-    or last frame stays where the anchor there put the foot."""
-    a_at, t_at = ankle[:, :2].copy(), toe[:, :2].copy()
-    for a, b in true_runs(ankle_low | toe_low):
-        held = 0 if a == 0 else len(ankle) - 1 if b == len(ankle) else None
-        if held is not None:
-            a_at[a:b], t_at[a:b] = ankle[held, :2], toe[held, :2]
-            continue
-        frames = np.arange(a, b)
-        flat = frames[ankle_low[a:b] & toe_low[a:b]]
-        for at, points, low in ((a_at, ankle, ankle_low), (t_at, toe, toe_low)):
-            on = flat if len(flat) else frames[low[a:b]]
-            if len(on):
-                at[a:b] = np.median(points[on, :2], axis=0)
-    return (*_pins(ankle_low, a_at, cfg), *_pins(toe_low, t_at, cfg))
-
-
-def _pins(low: np.ndarray, at: np.ndarray, cfg: PostOptConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Per-frame pinned xy of one foot joint (`at`, (N, 2), its place in each run of `low`) and how
-    strongly it is pinned: 1 in stance, held a little before and after, fading."""
-    pin = at.copy()
-    weight = np.zeros(len(at))
-    for a, b in true_runs(low):
-        weight[a:b] = 1.0
-        for k in range(1, cfg.ease + 1):
-            for f in (a - k, b - 1 + k):
-                if 0 <= f < len(at) and weight[f] < 1 - k / (cfg.ease + 1):
-                    pin[f], weight[f] = at[a] if f < a else at[b - 1], 1 - k / (cfg.ease + 1)
-    return pin, weight
-
-
-def _speed(points: np.ndarray) -> np.ndarray:
-    """Horizontal distance per frame (central differences)."""
-    return np.linalg.norm(np.gradient(points[:, :2], axis=0), axis=1)
-
-
 @dataclass
 class _Foot:
     """One foot's joints over the motion and where (and how firmly) its ankle and toe are pinned."""
@@ -396,36 +341,6 @@ def _swing_progress(u: np.ndarray, ramp: float = 0.25) -> np.ndarray:
     head = u * u / (2 * ramp)
     tail = 1 - ramp - (1 - u) ** 2 / (2 * ramp)
     return np.where(u < ramp, head, np.where(u > 1 - ramp, tail, u - ramp / 2)) / (1 - ramp)
-
-
-def _stance(points: np.ndarray, floor: float, contacts: np.ndarray | None, joint: int,
-            cfg: PostOptConfig) -> np.ndarray:
-    """(N,) frames in which a foot joint stands: where the network said it is on the ground and it is
-    within reach of the floor, or, for a motion that says nothing, where it is low and slow."""
-    if contacts is not None:
-        return (contacts[:, joint] > 0.5) & (points[:, 2] < floor + cfg.contact_reach)
-    return (points[:, 2] < floor + cfg.stance_height) & (_speed(points) < cfg.stance_speed)
-
-
-SIDES = {side: [FOOT_JOINTS.index(f"{side}_ankle"), FOOT_JOINTS.index(f"{side}_foot")] for side in ("left", "right")}
-
-
-def one_foot_down(contacts: np.ndarray) -> np.ndarray:
-    """(T, 4) the network's foot contacts with no frame where both feet are up: there, the foot that stood
-    last stands on (as it did in the frame before) until the other comes down. Nobody in these motions
-    runs or jumps, yet the network lifts both feet for a third of a second now and then, and a body whose
-    feet are both in the air glides (apartment seed 1 frames 441-452: the stance foot let go, the swinging
-    toe slid along the floor at 2 m/s)."""
-    out = np.asarray(contacts, np.float64).copy()
-    left, right = SIDES["left"], SIDES["right"]
-    for t in range(1, len(out)):
-        up = out[t, left].max() <= 0.5 and out[t, right].max() <= 0.5
-        if not up:
-            continue
-        last = left if out[t - 1, left].max() >= out[t - 1, right].max() else right
-        if out[t - 1, last].max() > 0.5:
-            out[t, last] = out[t - 1, last]
-    return out
 
 
 def _turned_towards(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -506,24 +421,31 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
     trans = motion.trans.astype(np.float64)
     joints, glob = (x.numpy() for x in skel.forward_kinematics(torch.from_numpy(trans), torch.from_numpy(rot)))
     ankle_floor = flat_ankle_height(skel, anny_body().standing_pelvis_height(motion.phenotype))
-    feet = []
     step = 1.5 * cfg.foot_speed / motion.fps  # a mean speed: the swing over a restart's gap peaks a third higher
     busy = np.zeros(len(trans), bool)
     contacts = None if motion.contacts is None else one_foot_down(motion.contacts)
+    walking = (walking_weight(trans, motion.fps) > 0.5) & trunk_upright(joints)
+    legs, stances = [], []
     for side in ("left", "right"):
         leg = Leg.of(skel, side)
         ankle, toe = joints[:, leg.ankle], joints[:, leg.foot]
         toe_floor = ankle_floor + (skel.offsets.double().numpy()[leg.foot][1])
-        ankle_low = _stance(ankle, ankle_floor, contacts, FOOT_JOINTS.index(f"{side}_ankle"), cfg)
-        toe_low = _stance(toe, toe_floor, contacts, FOOT_JOINTS.index(f"{side}_foot"), cfg)
+        ankle_low, toe_low = (stance_frames(p, floor, contacts, FOOT_JOINTS.index(f"{side}_{joint}"),
+                                            cfg.contact_reach, cfg.stance_height, cfg.stance_speed)
+                              for p, floor, joint in ((ankle, ankle_floor, "ankle"), (toe, toe_floor, "foot")))
         # A stance the network says is one lasts as long as it says; guessed stances are re-planted often.
         drift = cfg.contact_drift if motion.contacts is not None else cfg.drift
         # Heel and toe let go together: one held while the other restarts kept the foot pinned, never stepping,
         # while the body glided on (bedroom seed 1: both feet dragged 3-15 cm up for 35 frames).
-        gap = _let_go(ankle, ankle_low | toe_low, drift, step, busy)
+        gap = let_go(ankle, ankle_low | toe_low, drift, step, busy)
         busy |= gap
-        feet.append(_Foot(leg, ankle, toe, glob[:, leg.ankle], *_foot_pins(ankle, toe, ankle_low & ~gap,
-                                                                            toe_low & ~gap, cfg)))
+        length = cfg.reach * (np.linalg.norm(leg.thigh) + np.linalg.norm(leg.shin))
+        reach = Reach(joints[:, leg.hip], (ankle_floor, toe_floor), length, float(np.linalg.norm(leg.toe)))
+        legs.append(leg)
+        stances.append(Stances.of(ankle, toe, ankle_low & ~gap, toe_low & ~gap, reach, walking, cfg.shift))
+    hand_over(stances, walking)
+    feet = [_Foot(leg, joints[:, leg.ankle], joints[:, leg.foot], glob[:, leg.ankle], *st.pins(cfg.ease))
+            for leg, st in zip(legs, stances)]
     front = glob[:, 0, :, 2]  # the pelvis's front, whichever way the body lies
     # The end frames are the anchors: their legs stay as they are, and the change eases in from them.
     hold = np.maximum(_fade(len(trans), cfg.ease), _fade(len(trans), cfg.ease)[::-1])
@@ -552,7 +474,7 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         # A foot that moves fast near the floor is swinging, not standing: lift it clear of the floor, as
         # far as the other foot stands (a body whose feet both glide stays on the floor, gliding).
         swing = np.maximum(np.maximum(ankle_floor - ankle[:, 2], toe_floor - toe[:, 2]) + cfg.clearance, 0.0)
-        swing *= (_speed(ankle) >= cfg.stance_speed) * (1 - foot.stands) * other.stands
+        swing *= (horizontal_speed(ankle) >= cfg.stance_speed) * (1 - foot.stands) * other.stands
         target[:, 2] += np.convolve(swing, np.ones(5) / 5, mode="same")
         # A flat foot (both down) turns so its toe points at the toe's pin, keeping both joints still.
         toe_goal = np.concatenate([foot.t_pin, toe[:, 2:] + foot.t_w[:, None] * (toe_floor - toe[:, 2:])], 1)

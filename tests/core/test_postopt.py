@@ -457,22 +457,6 @@ def test_the_push_out_never_throws_the_pelvis(floor):
     assert np.linalg.norm(np.diff(free.trans - m.trans, axis=0), axis=1).max() * 30 > 2 * cfg.push_speed
 
 
-def test_a_walk_the_network_lifts_both_feet_in_keeps_the_last_foot_down_until_the_other_lands():
-    from core.motion.postopt import SIDES, one_foot_down
-
-    # Left foot down for frames 0-9, both up for 10-14 (the network's third of a second of flight),
-    # right foot down from 15 on (apartment seed 1 frames 441-452).
-    c = np.zeros((25, 4))
-    c[:10, SIDES["left"]] = [0.9, 0.8]
-    c[15:, SIDES["right"]] = 0.9
-    out = one_foot_down(c)
-    down = np.maximum(out[:, SIDES["left"]].max(1), out[:, SIDES["right"]].max(1)) > 0.5
-    assert down.all(), f"no foot down at frames {np.flatnonzero(~down)}"
-    assert np.array_equal(out[10:15, SIDES["left"]], np.tile([0.9, 0.8], (5, 1)))  # the left foot stood on
-    assert np.array_equal(out[15:], c[15:]) and np.array_equal(out[:10], c[:10])
-    assert np.array_equal(one_foot_down(np.zeros((5, 4))), np.zeros((5, 4)))  # a body on a bed stays up
-
-
 def _grounded() -> dict[str, float]:
     """Each foot joint's height standing flat on the floor (the default body)."""
     from core.metrics.physical import FOOT_JOINTS, grounded_heights
@@ -550,20 +534,4 @@ def test_a_foot_the_network_points_toes_down_stands_on_the_floor_not_in_it():
     inner = slice(5, -5)  # the end frames are the anchors', left as they are
     assert joints_of(out, skeleton)[inner, leg.foot, 2].min() > grounded["left_foot"] - 0.005
     assert v[inner][:, feet, 2].min() > -0.01, f"a foot {100 * -v[inner][:, feet, 2].min():.1f} cm in the floor"
-
-
-def test_a_stance_has_one_place_for_its_heel_and_its_ball():
-    """Pinned apart (each at its own median), the heel's place and the ball's were up to 15 cm out of line for
-    a foot the network glides, and the foot slid from one to the other as the heel came up. Here a foot
-    glides 1 cm a frame, heel down for frames 5-14, ball for 10-24: both pins are where the foot lay flat."""
-    from core.motion.postopt import _foot_pins
-
-    n = 30
-    ankle = np.column_stack([np.arange(n) * 0.01, np.zeros(n), np.full(n, 0.08)])
-    toe = ankle + [0.14, 0.0, -0.05]
-    heel, ball = np.zeros(n, bool), np.zeros(n, bool)
-    heel[5:15], ball[10:25] = True, True
-    a_pin, a_w, t_pin, t_w = _foot_pins(ankle, toe, heel, ball, PostOptConfig())
-    assert np.allclose(a_pin[5:15], ankle[10:15, :2].mean(0)) and np.allclose(t_pin[10:25], toe[10:15, :2].mean(0))
-    assert np.all(a_w[5:15] == 1) and np.all(t_w[10:25] == 1)
 
