@@ -144,6 +144,18 @@ def turn_towards(g: np.ndarray, local: np.ndarray, goal: np.ndarray, weight: np.
     return Rotation.from_rotvec(rotvec).as_matrix() @ g
 
 
+def levelled(g: np.ndarray, local: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """Roll frames g (N, 3, 3) about the direction g @ local points along until their x axis is level, by
+    `weight` (N,) of the way: a foot (x its side to side, `local` its ankle-to-ball) standing flat on its sole,
+    not on an edge."""
+    f = _unit(g @ local)
+    x = _orthogonal_part(g[:, :, 0], f)
+    level = np.cross(np.array([0.0, 0.0, 1.0]), f)
+    level = _unit(level * np.sign(np.sum(level * x, axis=1, keepdims=True) + 1e-12))
+    angle = np.arctan2(np.sum(np.cross(x, level) * f, axis=1), np.sum(x * level, axis=1)) * weight
+    return Rotation.from_rotvec(f * angle[:, None]).as_matrix() @ g
+
+
 def kept_above(origin: np.ndarray, g: np.ndarray, offset: np.ndarray, floor: float | np.ndarray
                ) -> np.ndarray:
     """Joint rotations g (N, 3, 3), each pitched up just enough to keep the point `offset` away from the

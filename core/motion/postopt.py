@@ -55,7 +55,7 @@ from scipy.spatial.transform import Rotation
 from core.body.anny_body import anny_body
 from core.body.clearance import ClearanceConfig, back_towards_body, clear_limbs, sdf_gradient
 from core.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
-from core.data.legik import Leg, flat_ankle_height, kept_above, knee_bend, leg_ik, turn_towards
+from core.data.legik import Leg, flat_ankle_height, kept_above, knee_bend, leg_ik, levelled, turn_towards
 from core.data.motion import Motion
 from core.metrics.physical import CONTACT_TOLERANCE, FOOT_JOINTS, trunk_upright
 from core.motion.calm_arms import calm_arms
@@ -479,6 +479,9 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         # A flat foot (both down) turns so its toe points at the toe's pin, keeping both joints still.
         toe_goal = np.concatenate([foot.t_pin, toe[:, 2:] + foot.t_w[:, None] * (toe_floor - toe[:, 2:])], 1)
         g_ankle = turn_towards(foot.g_ankle, leg.toe, toe_goal - target, foot.a_w * foot.t_w * (1 - hold))
+        # ...and stands on its sole: the network tips a standing foot onto an edge (7 degrees at the 75th
+        # percentile of walking stances, 30 at the 95th), the edge 1-4 cm in the floor.
+        g_ankle = levelled(g_ankle, leg.toe, foot.a_w * foot.t_w * (1 - hold))
         length = np.linalg.norm(leg.thigh) + np.linalg.norm(leg.shin)
         g_ankle = kept_above(target, g_ankle, leg.toe, toe_floor)
         unrolled = g_ankle

@@ -535,3 +535,27 @@ def test_a_foot_the_network_points_toes_down_stands_on_the_floor_not_in_it():
     assert joints_of(out, skeleton)[inner, leg.foot, 2].min() > grounded["left_foot"] - 0.005
     assert v[inner][:, feet, 2].min() > -0.01, f"a foot {100 * -v[inner][:, feet, 2].min():.1f} cm in the floor"
 
+
+
+def test_a_standing_foot_the_network_tips_onto_its_edge_stands_on_its_sole():
+    """The network tips a foot it stands on onto an edge (7 degrees at the 75th percentile of the sweep's walking
+    stances, 30 at the 95th), the edge 1-4 cm in the floor, and the push-out lifted the whole body off the other
+    foot. Here a foot rolled 20 degrees stands flat: level from side to side, no part of it in the floor."""
+    from core.data.legik import Leg
+    from core.motion.postopt import plant_feet
+
+    m, _, _ = _standing(np.zeros(FRAMES), "walk")
+    m.trans[:, 0] = 0.0
+    skeleton = anny_body().skeleton()
+    leg = Leg.of(skeleton, "left")
+    m.rotations[:, leg.ankle] = [0.0, 0.0, np.radians(20)]  # about the foot's long axis
+    m.contacts = np.ones((FRAMES, 4))
+    out = plant_feet(m, PostOptConfig())
+    _, glob = skeleton.forward_kinematics(torch.from_numpy(out.trans.astype(np.float64)), out.pose().rotations.double())
+    inner = slice(5, -5)  # the end frames are the anchors', left as they are
+    tilt = np.degrees(np.arcsin(np.abs(glob.numpy()[inner, leg.ankle, 2, 0])))
+    assert tilt.max() < 3.0, f"the foot still tipped {tilt.max():.1f} degrees"
+    with torch.no_grad():
+        v = anny_body().forward(out.pose(), topology="scoring").vertices.numpy()
+    left = anny_body().foot_vertices("scoring") & (v[0, :, 0] > 0)
+    assert v[inner][:, left, 2].min() > -0.01, f"the foot {100 * -v[inner][:, left, 2].min():.1f} cm in the floor"
