@@ -25,7 +25,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import torch
-from scipy.ndimage import gaussian_filter1d
+from scipy.ndimage import gaussian_filter1d, uniform_filter1d
 from scipy.spatial.transform import Rotation
 
 from core.body.anny_body import anny_body
@@ -369,7 +369,7 @@ def _transitions(motion: Motion, joints: np.ndarray, z: np.ndarray, walking: np.
 
     A run of frames labelled with such actions (a lie may pass through sitting on the bed's edge) is one
     rest, a lie if it has one; it holds its anchor at the motion's first or last frame, or else where the
-    pelvis is lowest. Settling in runs from the last frame the body is upright (`_upright`, in the
+    body is stillest (to the millimetre a frame; of those, where the pelvis is lowest). Settling in runs from the last frame the body is upright (`_upright`, in the
     UPRIGHT_SECONDS before, or the top it lowers from just before that, `_at_the_top`) to the whole body
     coming to rest (every joint within STILL of the anchor's pose, and staying there REST_SECONDS at
     least, or it was cut off: a body lying back onto a bed has long reached the mattress's height with
@@ -384,12 +384,17 @@ def _transitions(motion: Motion, joints: np.ndarray, z: np.ndarray, walking: np.
     drop[1:] = -np.diff(z) * fps
     window = int(UPRIGHT_SECONDS * fps)
     labels = np.asarray(motion.actions).astype(str)
+    # A rest's anchor is where the body is stillest (its largest joint step over REST_SECONDS), then lowest: a
+    # body that rests on a seat and then settles deeper into it as it leans to stand up rested at its rest.
+    step = np.zeros(len(z))
+    step[1:] = np.linalg.norm(np.diff(joints, axis=0), axis=-1).max(1)
+    quiet = np.round(uniform_filter1d(step, max(1, int(REST_SECONDS * fps)), mode="nearest"), 3) + 1e-6 * z
     last, out = len(z) - 1, []
     for a, b in _label_runs(np.where(np.isin(labels, list(DOWN)), "rest", labels)):
         if labels[a] not in DOWN:
             continue
         action = "lie" if "lie" in labels[a:b] else labels[a]
-        anchor = 0 if a == 0 else last if b == len(z) else a + int(np.argmin(z[a:b]))
+        anchor = 0 if a == 0 else last if b == len(z) else a + int(np.argmin(quiet[a:b]))
         still = np.linalg.norm(joints - joints[anchor], axis=-1).max(1) <= STILL
         if a > 0:
             lo = max(0, anchor - window)

@@ -214,6 +214,24 @@ def test_a_sit_that_drops_is_a_fall_and_one_cut_off_does_not_settle():
     assert not t.settled
 
 
+def test_a_body_that_rests_on_a_seat_then_settles_deeper_to_stand_up_rested():
+    """studio seed 0, frames 493-510: a body sits down, rests half a second (the pipeline's hold at the
+    anchor), then settles 2 cm deeper as it leans to stand up. Timed against its lowest frame, the rest was
+    not at rest and the sit-down read as cut off."""
+    m = _standing(120)
+    stand = m.trans[0, 2]
+    m.trans[20:50, 2] = np.linspace(stand, stand - 0.33, 30)  # 1 s down onto the seat
+    m.trans[50:65, 2] = stand - 0.33  # half a second at rest
+    m.trans[65:75, 2] = stand - 0.33 - 0.02 * np.sin(np.linspace(0, np.pi, 10))  # deeper, leaning to stand
+    m.trans[65:, 0] = 0.12 * np.minimum(1.0, np.arange(55) / 5)  # the lean moves every joint 12 cm
+    m.trans[75:105, 2] = np.linspace(stand - 0.33, stand, 30)
+    m.trans[105:, 2] = stand
+    m.actions = np.array(["stand"] * 20 + ["sit"] * 85 + ["stand"] * 15)
+    down, up = motion_quality(m).transitions
+    assert down.kind == "sit-down" and down.settled and 0.6 <= down.seconds <= 1.2, down
+    assert up.kind == "stand-up" and up.settled
+
+
 def _read_bvh(text: str) -> tuple[np.ndarray, float]:
     """An independent BVH reader: its own parse of the hierarchy and its own forward kinematics
     (scipy's intrinsic Euler angles in each joint's channel order). (T, J, 3) joints, frame time."""
