@@ -73,6 +73,9 @@ UPRIGHT_SECONDS = 8.0
 TOP_SECONDS = 1.0  # s next to the upright frame at which a sit-down starts (a stand-up ends) searched for its top
 REST_SECONDS = 0.2  # s a settled body rests before its motion ends (else it is cut off mid-way)
 STILL = 0.05  # m every joint stays within of its rest position while a body has not started to get up
+# m/s: a joint still moving faster than this is not at rest yet (easing into a shallow squat, the last 5 cm of a
+# 20 cm descent are within STILL of the rest pose)
+STILL_SPEED = 0.1
 FEET = {"left": ("left_ankle", "left_foot"), "right": ("right_ankle", "right_foot")}  # ankle, then ball
 SWING_JOINTS = [INDEX[j] for side in FEET.values() for j in side]
 DOWN = {"sit": "sit-down", "squat": "squat-down", "lie": "lie-down"}
@@ -371,10 +374,10 @@ def _transitions(motion: Motion, joints: np.ndarray, z: np.ndarray, walking: np.
     rest, a lie if it has one; it holds its anchor at the motion's first or last frame, or else where the
     body is stillest (to the millimetre a frame; of those, where the pelvis is lowest). Settling in runs from the last frame the body is upright (`_upright`, in the
     UPRIGHT_SECONDS before, or the top it lowers from just before that, `_at_the_top`) to the whole body
-    coming to rest (every joint within STILL of the anchor's pose, and staying there REST_SECONDS at
-    least, or it was cut off: a body lying back onto a bed has long reached the mattress's height with
-    its pelvis); getting up runs the other way, from the last frame the whole body is still within STILL
-    of the anchor's pose (a body sits up before its pelvis rises) to the first it is upright in the
+    coming to rest (every joint within STILL of the anchor's pose and slower than STILL_SPEED, and staying
+    so REST_SECONDS at least, or it was cut off: a body lying back onto a bed has long reached the mattress's height with
+    its pelvis); getting up runs the other way, from the last frame the whole body is still so (a body
+    sits up before its pelvis rises) to the first it is upright in the
     UPRIGHT_SECONDS after (or the top it rises to just after). `z` (T,) is the pelvis's height over the
     floor, `walking` (T,) the walking stretches' frames, `grounded` (T,) the frames with a foot on the floor."""
     if motion.actions is None or len(motion) < 2:
@@ -395,7 +398,7 @@ def _transitions(motion: Motion, joints: np.ndarray, z: np.ndarray, walking: np.
             continue
         action = "lie" if "lie" in labels[a:b] else labels[a]
         anchor = 0 if a == 0 else last if b == len(z) else a + int(np.argmin(quiet[a:b]))
-        still = np.linalg.norm(joints - joints[anchor], axis=-1).max(1) <= STILL
+        still = (np.linalg.norm(joints - joints[anchor], axis=-1).max(1) <= STILL) & (step * fps <= STILL_SPEED)
         if a > 0:
             lo = max(0, anchor - window)
             upright = np.flatnonzero(_upright(z, joints, walking, grounded, (a, b), slice(lo, anchor + 1)))

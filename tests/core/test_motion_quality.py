@@ -232,6 +232,19 @@ def test_a_body_that_rests_on_a_seat_then_settles_deeper_to_stand_up_rested():
     assert up.kind == "stand-up" and up.settled
 
 
+def test_a_shallow_squat_eased_into_is_timed_to_where_it_stops():
+    """studio seed 6, frames 1046-1080: a squat whose pelvis lowers 20 cm in a second, easing in at the
+    end, read as 0.53 s: its last 5 cm were within STILL of the rest pose, though still moving."""
+    m = _standing(90)
+    stand = m.trans[0, 2]
+    u = np.linspace(0.0, 1.0, 31)
+    m.trans[20:51, 2] = stand - 0.2 * (1 - (1 - u) ** 2)  # eased in: fast, then slower to a stop
+    m.trans[51:, 2] = stand - 0.2
+    m.actions = np.array(["stand"] * 20 + ["squat"] * 70)
+    (t,) = motion_quality(m).transitions
+    assert t.kind == "squat-down" and t.settled and 0.65 <= t.seconds <= 1.1, t  # the last quarter slower than 0.1 m/s
+
+
 def _read_bvh(text: str) -> tuple[np.ndarray, float]:
     """An independent BVH reader: its own parse of the hierarchy and its own forward kinematics
     (scipy's intrinsic Euler angles in each joint's channel order). (T, J, 3) joints, frame time."""
