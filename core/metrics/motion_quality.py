@@ -357,10 +357,13 @@ def _upright(z: np.ndarray, joints: np.ndarray, walking: np.ndarray, grounded: n
     matters: a body on its side on a high bed has its pelvis as high as standing. The walk's height, not
     the highest: a body that stands tall at an anchor and walks 7 cm lower would otherwise be sitting
     down from the moment it set off. And on its feet (`grounded` (T,): a foot on the floor): a body
-    kneeling up on a bed has its trunk upright and its pelvis as high as it walks, and has not got up."""
+    kneeling up on a bed has its trunk upright and its pelvis as high as it walks, and has not got up. Above
+    the rest's lowest only after a rest sitting up: lying on a high bed, the pelvis may be higher than it
+    stands (apartment seed 9: 0.87-0.95 m lying, 0.84 m standing, and its get-up never ended)."""
     tall = trunk_upright(joints[frames]) & grounded[frames]
     zf = z[frames]
-    tall &= zf > z[rest[0]:rest[1]].min() + UPRIGHT_MARGIN
+    if trunk_upright(joints[rest[0]:rest[1]]).mean() > 0.5:  # a body that sat (on a stool as high as it walks)
+        tall &= zf > z[rest[0]:rest[1]].min() + UPRIGHT_MARGIN
     walks = tall & walking[frames]
     level = np.median(zf[walks]) if walks.any() else zf[tall].max() if tall.any() else np.inf
     return tall & (zf >= level - UPRIGHT_MARGIN)

@@ -4,6 +4,8 @@ exported BVH measures the same."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -243,6 +245,18 @@ def test_a_shallow_squat_eased_into_is_timed_to_where_it_stops():
     m.actions = np.array(["stand"] * 20 + ["squat"] * 70)
     (t,) = motion_quality(m).transitions
     assert t.kind == "squat-down" and t.settled and 0.65 <= t.seconds <= 1.1, t  # the last quarter slower than 0.1 m/s
+
+
+def test_a_get_up_from_a_bed_where_the_pelvis_lies_higher_than_it_stands_ends_standing():
+    """apartment seed 9: lying on a high bed its pelvis was 0.87-0.95 m over the floor, standing 0.84 m, and
+    its get-up never ended (read as cut off 37 s later): standing had to be higher than lying."""
+    clip = reference_clips()["getup_faceup"]
+    (t,) = motion_quality(clip).transitions
+    lying = np.arange(len(clip)) <= t.start
+    high = replace(clip, trans=clip.trans.copy(), actions=np.where(lying, "lie", "stand"))
+    high.trans[lying, 2] = high.trans[-1, 2] + 0.05  # on a bed as high as that
+    (h,) = motion_quality(high).transitions
+    assert h.kind == "get-up" and h.settled and h.stop < len(high) - 1, h
 
 
 def _read_bvh(text: str) -> tuple[np.ndarray, float]:
