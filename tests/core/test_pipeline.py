@@ -147,7 +147,8 @@ def test_a_run_on_worker_processes_gives_what_one_process_gives(run, monkeypatch
     for a, b in zip(sum(spread.anchors, []), sum(here.anchors, [])):
         assert np.array_equal(a.choice.xy, b.choice.xy) and (a.choice.yaw, a.choice.z) == (b.choice.yaw, b.choice.z)
     # A worker runs torch on one thread, this process on several: their sums can differ in the last bit, and
-    # the clean-up's retiming carries that into where its frames fall.
+    # the clean-up's retiming carries that into where its frames fall, its bend-out's Adam steps into an arm
+    # (2e-5 rad at an elbow, studio seed 4).
     for a, b in zip(sum(spread.segments, []), sum(here.segments, [])):
         assert len(a) == len(b) and np.allclose(a.trans, b.trans, atol=1e-6)
-        assert np.allclose(a.rotations, b.rotations, atol=1e-5)
+        assert np.allclose(a.rotations, b.rotations, atol=1e-4)
