@@ -177,7 +177,9 @@ class MotionQuality:
                 if not lo <= v <= hi:  # NaN fails too
                     out.append(f"walk at frames {s.start}-{s.stop}: {name} {v:.2f} {unit} outside {lo}-{hi}")
             if s.planted_share < b.planted_share:
-                out.append(f"walk at frames {s.start}-{s.stop}: a foot planted in {100 * s.planted_share:.0f} % of frames")
+                share = math.floor(1000 * s.planted_share) / 10  # rounded down: 94.96 % is not 95 %
+                out.append(f"walk at frames {s.start}-{s.stop}: a foot planted in {share:.1f} % of frames, "
+                           f"under {100 * b.planted_share:.0f} %")
             if s.skate / self.fps > b.skate:
                 out.append(f"walk at frames {s.start}-{s.stop}: feet skate {100 * s.skate / self.fps:.1f} cm/frame")
             if s.facing_p95 > b.facing_p95:
