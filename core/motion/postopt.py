@@ -116,6 +116,9 @@ class PostOptConfig:
     # from where the network's gliding foot had got to snapped the foot (and knee) 17 cm a frame to catch up.
     foot_swing: float = 3.0  # x the pelvis's speed (under the swing's peak, 3.7x, which the knee overshoots)
     foot_speed: float = 2.0  # m/s a foot may always move at (setting off, turning on the spot)
+    # m/s a swinging foot may move at to land where it stands next on time (under the pops' 4.5; 4 and 3.5 times
+    # the pelvis's speed everywhere instead made 4 pops and 1 over the sweep)
+    swing_speed: float = 3.8
     drop_max: float = 0.05  # m the pelvis may sink so that its standing feet reach the floor (see plant_feet)
     reach: float = 0.97  # of the leg's length: the farthest from its hip a planted ankle is held
     # m a walking stance's place may move along the hip's travel so that the leg reaches it (core.motion.stances):
@@ -467,9 +470,14 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         toe_down = toe_floor - (foot.g_ankle @ leg.toe)[:, 2]
         target[:, 2] += roll * (toe_down - target[:, 2])
         target[:, 2] += foot.a_w * (ankle_floor - target[:, 2])
+        limit = fastest
         if motion.contacts is not None:  # between two of its stances the foot swings from one to the next
             gap, xy, z = _swings(target[:, :2], foot.stands, ankle_floor, motion.fps, cfg)
             target[gap, :2], target[gap, 2] = xy[gap], np.maximum(target[gap, 2], z[gap])
+            # A swing may go as fast as it must to land on time, up to cfg.swing_speed: held to the pelvis's
+            # pace, a quarter of the landing feet were still 2-10 cm short of their place and slid onto it.
+            arc = np.linalg.norm(np.diff(xy, axis=0), axis=1) * (gap[1:] | gap[:-1])
+            limit = np.maximum(fastest, np.minimum(arc, cfg.swing_speed / motion.fps))
         target[:, 2] = np.maximum(target[:, 2], ankle_floor - 0.005)
         # A foot that moves fast near the floor is swinging, not standing: lift it clear of the floor, as
         # far as the other foot stands (a body whose feet both glide stays on the floor, gliding).
@@ -487,10 +495,10 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         unrolled = g_ankle
         target, g_ankle = _rolled(target, unrolled, joints[:, leg.hip], leg.toe, cfg.reach * length, foot.stands)
         target += hold[:, None] * (ankle - target)
-        target = rate_limited(target, np.maximum(np.linalg.norm(np.diff(ankle, axis=0), axis=1), fastest))
+        target = rate_limited(target, np.maximum(np.linalg.norm(np.diff(ankle, axis=0), axis=1), limit))
         # The ball too: pitching the foot (onto its ball, or up off the floor) must not flick it faster.
         ball = rate_limited(target + g_ankle @ leg.toe, np.maximum(np.linalg.norm(np.diff(toe, axis=0), axis=1),
-                                                                    fastest))
+                                                                    limit))
         g_ankle = turn_towards(g_ankle, leg.toe, ball - target, np.ones(len(target)))
         solved = leg_ik(leg, rot[:, 0], trans, target, g_ankle, knee_bend(joints, leg, front),
                         keep=(rot[:, leg.hip], rot[:, leg.knee]))

@@ -118,3 +118,21 @@ def test_living_room_seed_4s_walks_stand_on_a_foot():
     planted = sum(int(q.planted[s.start:s.stop].any(1).sum()) for s in q.stretches)
     assert walking > 200
     assert planted / walking >= 0.88, f"a foot planted in {100 * planted / walking:.0f} % of walking frames"
+
+
+def test_apartment_seed_7s_feet_land_where_they_stand():
+    """apartment seed 7: a swing held to three times the pelvis's speed was still short of its place as it landed
+    (a quarter of the sweep's landing feet 2-10 cm short), and the foot slid onto it: a foot planted in 86 % of
+    the walking frames. Let it swing as fast as landing on time needs (at most 3.8 m/s): 90 %."""
+    from app.quality_sweep import ACTIONS
+    from core.metrics.motion_quality import motion_quality
+    from core.pipeline import Pipeline, Request
+    from core.scene.builtin import resolve_scene
+
+    pipeline = Pipeline(resolve_scene("apartment"))
+    motion = pipeline.run(Request.of(ACTIONS, seed=7, samples=1, optimise_anchors=True, optimise_motion=True)).motion
+    q = motion_quality(motion, pipeline.motion_scene.support)
+    walking = sum(s.stop - s.start for s in q.stretches)
+    planted = sum(int(q.planted[s.start:s.stop].any(1).sum()) for s in q.stretches)
+    assert walking > 200 and not q.pops.any()
+    assert planted / walking >= 0.89, f"a foot planted in {100 * planted / walking:.1f} % of walking frames"
