@@ -377,14 +377,15 @@ def _transitions(motion: Motion, joints: np.ndarray, z: np.ndarray, walking: np.
 
     A run of frames labelled with such actions (a lie may pass through sitting on the bed's edge) is one
     rest, a lie if it has one; it holds its anchor at the motion's first or last frame, or else where the
-    body is stillest (to the millimetre a frame; of those, where the pelvis is lowest). Settling in runs from the last frame the body is upright (`_upright`, in the
-    UPRIGHT_SECONDS before, or the top it lowers from just before that, `_at_the_top`) to the whole body
-    coming to rest (every joint within STILL of the anchor's pose and slower than STILL_SPEED, and staying
-    so REST_SECONDS at least, or it was cut off: a body lying back onto a bed has long reached the mattress's height with
-    its pelvis); getting up runs the other way, from the last frame the whole body is still so (a body
-    sits up before its pelvis rises) to the first it is upright in the
-    UPRIGHT_SECONDS after (or the top it rises to just after). `z` (T,) is the pelvis's height over the
-    floor, `walking` (T,) the walking stretches' frames, `grounded` (T,) the frames with a foot on the floor."""
+    body is stillest (to the millimetre a frame; of those, where the pelvis is lowest). Settling in runs
+    from the last frame the body is upright (`_upright`, in the UPRIGHT_SECONDS before, or the top it
+    lowers from just before that, `_at_the_top`) to the whole body coming to rest (every joint within STILL
+    of the anchor's pose and slower than STILL_SPEED, and staying so REST_SECONDS at least, or it was cut
+    off: a body lying back onto a bed has long reached the mattress's height with its pelvis); getting up
+    runs the other way, from the last frame the whole body is still so (a body sits up before its pelvis
+    rises) to the first it is upright in the UPRIGHT_SECONDS after (or the top it rises to just after). `z`
+    (T,) is the pelvis's height over the floor, `walking` (T,) the walking stretches' frames, `grounded` (T,)
+    the frames with a foot on the floor."""
     if motion.actions is None or len(motion) < 2:
         return []
     fps = motion.fps
