@@ -371,8 +371,8 @@ def _upright(z: np.ndarray, joints: np.ndarray, walking: np.ndarray, grounded: n
     return tall & (zf >= level - UPRIGHT_MARGIN)
 
 
-def _transitions(motion: Motion, joints: np.ndarray, z: np.ndarray, walking: np.ndarray, grounded: np.ndarray
-                 ) -> list[Transition]:
+def _transitions(motion: Motion, joints: np.ndarray, step: np.ndarray, z: np.ndarray, walking: np.ndarray,
+                 grounded: np.ndarray) -> list[Transition]:
     """Up and down transitions at the anchors the motion's per-frame actions name (sit, lie, squat).
 
     A run of frames labelled with such actions (a lie may pass through sitting on the bed's edge) is one
@@ -383,9 +383,9 @@ def _transitions(motion: Motion, joints: np.ndarray, z: np.ndarray, walking: np.
     of the anchor's pose and slower than STILL_SPEED, and staying so REST_SECONDS at least, or it was cut
     off: a body lying back onto a bed has long reached the mattress's height with its pelvis); getting up
     runs the other way, from the last frame the whole body is still so (a body sits up before its pelvis
-    rises) to the first it is upright in the UPRIGHT_SECONDS after (or the top it rises to just after). `z`
-    (T,) is the pelvis's height over the floor, `walking` (T,) the walking stretches' frames, `grounded` (T,)
-    the frames with a foot on the floor."""
+    rises) to the first it is upright in the UPRIGHT_SECONDS after (or the top it rises to just after). `step`
+    (T,) is the largest joint displacement from the frame before, `z` (T,) the pelvis's height over the
+    floor, `walking` (T,) the walking stretches' frames, `grounded` (T,) the frames with a foot on the floor."""
     if motion.actions is None or len(motion) < 2:
         return []
     fps = motion.fps
@@ -395,8 +395,6 @@ def _transitions(motion: Motion, joints: np.ndarray, z: np.ndarray, walking: np.
     labels = np.asarray(motion.actions).astype(str)
     # A rest's anchor is where the body is stillest (its largest joint step over REST_SECONDS), then lowest: a
     # body that rests on a seat and then settles deeper into it as it leans to stand up rested at its rest.
-    step = np.zeros(len(z))
-    step[1:] = np.linalg.norm(np.diff(joints, axis=0), axis=-1).max(1)
     quiet = np.round(uniform_filter1d(step, max(1, int(REST_SECONDS * fps)), mode="nearest"), 3) + 1e-6 * z
     last, out = len(z) - 1, []
     for a, b in _label_runs(np.where(np.isin(labels, list(DOWN)), "rest", labels)):
@@ -454,7 +452,8 @@ def motion_quality(motion: Motion, support: Support | None = None,
     pelvis_z = motion.trans[:, 2].astype(np.float64) - np.nan_to_num(support.floor_at(motion.trans[:, :2]), nan=0.0)
     walks = _walks(motion)
     stretches = [_stretch(motion, joints, a, b, feet_h, planted, feet_v, pelvis_z, stand) for a, b in walks]
-    return MotionQuality(motion.fps, *_steps(joints), _root_turn(motion), _steps(motion.trans.astype(np.float64))[0],
+    step, fastest = _steps(joints)
+    return MotionQuality(motion.fps, step, fastest, _root_turn(motion), _steps(motion.trans.astype(np.float64))[0],
                          feet_under, body_under, body_over, planted, stretches,
-                         _transitions(motion, joints, pelvis_z, run_flags(walks, len(motion)),
+                         _transitions(motion, joints, step, pelvis_z, run_flags(walks, len(motion)),
                                       feet_h.min(1) < ON_FLOOR), bounds)

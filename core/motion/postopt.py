@@ -427,7 +427,8 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
     step = 1.5 * cfg.foot_speed / motion.fps  # a mean speed: the swing over a restart's gap peaks a third higher
     busy = np.zeros(len(trans), bool)
     contacts = None if motion.contacts is None else one_foot_down(motion.contacts)
-    walking = (walking_weight(trans, motion.fps) > 0.5) & trunk_upright(joints)
+    walks = walking_weight(trans, motion.fps)
+    walking = (walks > 0.5) & trunk_upright(joints)
     legs, stances = [], []
     for side in ("left", "right"):
         leg = Leg.of(skel, side)
@@ -442,8 +443,8 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
         # while the body glided on (bedroom seed 1: both feet dragged 3-15 cm up for 35 frames).
         gap = let_go(ankle, ankle_low | toe_low, drift, step, busy)
         busy |= gap
-        length = cfg.reach * (np.linalg.norm(leg.thigh) + np.linalg.norm(leg.shin))
-        reach = Reach(joints[:, leg.hip], (ankle_floor, toe_floor), length, float(np.linalg.norm(leg.toe)))
+        farthest = cfg.reach * (np.linalg.norm(leg.thigh) + np.linalg.norm(leg.shin))
+        reach = Reach(joints[:, leg.hip], (ankle_floor, toe_floor), farthest, float(np.linalg.norm(leg.toe)))
         legs.append(leg)
         stances.append(Stances.of(ankle, toe, ankle_low & ~gap, toe_low & ~gap, reach, walking, cfg.shift))
     hand_over(stances, walking)
@@ -453,7 +454,7 @@ def plant_feet(motion: Motion, cfg: PostOptConfig) -> Motion:
     # The end frames are the anchors: their legs stay as they are, and the change eases in from them.
     hold = np.maximum(_fade(len(trans), cfg.ease), _fade(len(trans), cfg.ease)[::-1])
     fastest = _swing_limit(trans, motion.fps, cfg)
-    drop = _reaching_drop(feet, joints, ankle_floor, cfg) * walking_weight(trans, motion.fps) * (1 - hold)
+    drop = _reaching_drop(feet, joints, ankle_floor, cfg) * walks * (1 - hold)
     trans = trans - drop[:, None] * [0.0, 0.0, 1.0]
     joints = joints - drop[:, None, None] * [0.0, 0.0, 1.0]
     for side, foot, other in (("left", feet[0], feet[1]), ("right", feet[1], feet[0])):

@@ -102,37 +102,35 @@ def test_a_walk_the_network_lifts_both_feet_in_keeps_the_last_foot_down_until_th
     assert np.array_equal(one_foot_down(np.zeros((5, 4))), np.zeros((5, 4)))  # a body on a bed stays up
 
 
-def test_living_room_seed_4s_walks_stand_on_a_foot():
-    """living room seed 4 (lie,sit,stand,walk,squat), read by the motion-quality report: its walks had no foot
-    planted in 18 % of their frames (the network set a standing foot down 30-45 cm ahead of the hip, out of the
-    leg's reach, and lifted one foot a few frames before it set the other down); now 9 %."""
+def _swept(scene: str, seed: int):
+    """The quality sweep's run of `scene` and `seed`, read by the motion-quality report: the report, the walking
+    frames and the share of them with a foot planted."""
     from app.quality_sweep import ACTIONS
     from core.metrics.motion_quality import motion_quality
     from core.pipeline import Pipeline, Request
     from core.scene.builtin import resolve_scene
 
-    pipeline = Pipeline(resolve_scene("living_room"))
-    motion = pipeline.run(Request.of(ACTIONS, seed=4, samples=1, optimise_anchors=True, optimise_motion=True)).motion
+    pipeline = Pipeline(resolve_scene(scene))
+    motion = pipeline.run(Request.of(ACTIONS, seed=seed, samples=1, optimise_anchors=True, optimise_motion=True)).motion
     q = motion_quality(motion, pipeline.motion_scene.support)
     walking = sum(s.stop - s.start for s in q.stretches)
     planted = sum(int(q.planted[s.start:s.stop].any(1).sum()) for s in q.stretches)
+    return q, walking, planted / max(walking, 1)
+
+
+def test_living_room_seed_4s_walks_stand_on_a_foot():
+    """living room seed 4 (lie,sit,stand,walk,squat), read by the motion-quality report: its walks had no foot
+    planted in 18 % of their frames (the network set a standing foot down 30-45 cm ahead of the hip, out of the
+    leg's reach, and lifted one foot a few frames before it set the other down); now 9 %."""
+    _, walking, share = _swept("living_room", 4)
     assert walking > 200
-    assert planted / walking >= 0.88, f"a foot planted in {100 * planted / walking:.0f} % of walking frames"
+    assert share >= 0.88, f"a foot planted in {100 * share:.0f} % of walking frames"
 
 
 def test_apartment_seed_7s_feet_land_where_they_stand():
     """apartment seed 7: a swing held to three times the pelvis's speed was still short of its place as it landed
     (a quarter of the sweep's landing feet 2-10 cm short), and the foot slid onto it: a foot planted in 86 % of
     the walking frames. Let it swing as fast as landing on time needs (at most 3.8 m/s): 90 %."""
-    from app.quality_sweep import ACTIONS
-    from core.metrics.motion_quality import motion_quality
-    from core.pipeline import Pipeline, Request
-    from core.scene.builtin import resolve_scene
-
-    pipeline = Pipeline(resolve_scene("apartment"))
-    motion = pipeline.run(Request.of(ACTIONS, seed=7, samples=1, optimise_anchors=True, optimise_motion=True)).motion
-    q = motion_quality(motion, pipeline.motion_scene.support)
-    walking = sum(s.stop - s.start for s in q.stretches)
-    planted = sum(int(q.planted[s.start:s.stop].any(1).sum()) for s in q.stretches)
+    q, walking, share = _swept("apartment", 7)
     assert walking > 200 and not q.pops.any()
-    assert planted / walking >= 0.89, f"a foot planted in {100 * planted / walking:.1f} % of walking frames"
+    assert share >= 0.89, f"a foot planted in {100 * share:.1f} % of walking frames"
